@@ -1,0 +1,20 @@
+//! The robot agent's control laws.
+//!
+//! Every controller is a pure function of one robot's [`Sensing`](shared_types::Sensing),
+//! its [`AgentConfig`](shared_types::AgentConfig) (goal and gains) and its own small
+//! [`ControllerState`]; it returns a [`Decision`] (velocity and behaviour mode) and the next
+//! state. Nothing here can see the map or another robot's state, so the same code runs
+//! in-process and inside a separate agent process.
+
+mod controller;
+mod follow_wall;
+mod go_to_goal;
+mod modified_nsb;
+mod nsb;
+mod tasks;
+mod vector;
+
+pub use controller::{Agent, ControllerState, Decision, decide};
+pub use follow_wall::{FollowWall, Turn};
+pub use tasks::AvoidTask;
+pub use vector::{saturate, to_point, to_vec};

@@ -1,0 +1,106 @@
+use crate::Point2;
+
+/// Which control law an agent runs.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ControllerKind {
+    GoToGoal = 0,
+    /// Antonelli's hierarchical null-space-based control.
+    Nsb = 1,
+    /// The paper's modified NSB with follow-wall (Section 5).
+    #[default]
+    ModifiedNsb = 2,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::GoToGoal,
+        ControllerKind::Nsb,
+        ControllerKind::ModifiedNsb,
+    ];
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            ControllerKind::GoToGoal => "go-to-goal",
+            ControllerKind::Nsb => "nsb",
+            ControllerKind::ModifiedNsb => "modified-nsb",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// The follow-wall direction rule of `modified-nsb`.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Circulation {
+    /// The paper's inner-product test (Eq. 38), chosen per robot on entering follow-wall.
+    #[default]
+    Paper = 0,
+    Clockwise = 1,
+    CounterClockwise = 2,
+}
+
+impl Circulation {
+    pub const ALL: [Circulation; 3] = [
+        Circulation::Paper,
+        Circulation::Clockwise,
+        Circulation::CounterClockwise,
+    ];
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            Circulation::Paper => "paper",
+            Circulation::Clockwise => "clockwise",
+            Circulation::CounterClockwise => "counter-clockwise",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// Gains and limits of the control law, as in the scenario's `[controller]` and `[robots]`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerParams {
+    pub kind: ControllerKind,
+    pub circulation: Circulation,
+    /// Lambda_GTG (Eq. 19).
+    pub k_gtg: f64,
+    /// Lambda_ob (Eq. 15), used for obstacles and robots alike.
+    pub lambda_ob: f64,
+    /// k_a (Eq. 37): follow-wall tangential speed.
+    pub k_fw: f64,
+    /// d, the safe distance.
+    pub safe_distance: f64,
+    pub max_speed: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::ModifiedNsb,
+            circulation: Circulation::Paper,
+            k_gtg: 1.0,
+            lambda_ob: 5.0,
+            k_fw: 2.0,
+            safe_distance: 2.0,
+            max_speed: 3.0,
+        }
+    }
+}
+
+/// What an agent is told once, at start: who it is, where to go and how to steer.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentConfig {
+    pub robot_id: u32,
+    pub _reserved: u32,
+    /// The rendezvous point `c`.
+    pub goal: Point2,
+    pub params: ControllerParams,
+}

@@ -1,0 +1,18 @@
+//! Messages exchanged between the world server, the robot agents and the recorder.
+//!
+//! Every message type is `#[repr(C)]`, `Copy` and free of pointers so that it can be placed
+//! in shared memory unchanged. An agent receives exactly one [`Sensing`] per tick and its
+//! [`AgentConfig`] once; it sends one [`Command`] per tick. Nothing else crosses the seam, which
+//! is what keeps the agents decentralised.
+
+mod command;
+mod config;
+mod mode;
+mod point;
+mod sensing;
+
+pub use command::Command;
+pub use config::{AgentConfig, Circulation, ControllerKind, ControllerParams};
+pub use mode::{Mode, ModeCounts};
+pub use point::Point2;
+pub use sensing::{MAX_NEIGHBOURS, SensedObstacle, Sensing};

@@ -1,0 +1,139 @@
+//! Scenario files (format v1, `shared/spec/scenario.md`): parsing, validation, overrides.
+//!
+//! A scenario that cannot be run is refused before anything starts, with an error that
+//! names the file, line, column and field. Nothing here panics on any input.
+
+mod error;
+mod placement;
+mod raw;
+mod validate;
+
+pub use error::ScenarioError;
+pub use placement::MAX_TRIES_PER_ROBOT;
+
+use crate::geometry::ObstacleSpec;
+use error::Locator;
+use shared_types::{AgentConfig, Circulation, ControllerKind, ControllerParams, Point2};
+use std::path::{Path, PathBuf};
+
+/// The most robots one run may have.
+pub const MAX_ROBOTS: usize = 100_000;
+
+/// Robot body and sensing, shared by all robots of a scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotSpec {
+    pub radius: f64,
+    pub safe_distance: f64,
+    pub sensing_range: f64,
+    pub max_speed: f64,
+}
+
+/// A validated scenario: everything a run needs, with random placement already drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub description: Option<String>,
+    /// The file it came from.
+    pub source: PathBuf,
+    pub bounds: [Point2; 2],
+    pub dt: f64,
+    pub duration: f64,
+    pub seed: u64,
+    pub robot: RobotSpec,
+    pub positions: Vec<Point2>,
+    pub rendezvous: Point2,
+    pub reach_radius: f64,
+    /// Gains and kind; `safe_distance` and `max_speed` copied from `robot`.
+    pub controller: ControllerParams,
+    pub obstacles: Vec<ObstacleSpec>,
+}
+
+/// Command-line values that replace the file's (validated the same way).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    pub controller: Option<ControllerKind>,
+    pub circulation: Option<Circulation>,
+    pub duration: Option<f64>,
+    pub seed: Option<u64>,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: path.to_path_buf(),
+            line: None,
+            column: None,
+            field: String::new(),
+            message: format!("cannot read the scenario file: {e}"),
+        })?;
+        Self::parse(&text, path, overrides)
+    }
+
+    /// Parses and validates scenario text; `path` is only used in messages.
+    pub fn parse(
+        text: &str,
+        path: &Path,
+        overrides: &Overrides,
+    ) -> Result<Scenario, ScenarioError> {
+        let doc = match toml_edit::Document::parse(text.to_string()) {
+            Ok(d) => d,
+            Err(e) => {
+                let loc = Locator {
+                    file: path,
+                    text,
+                    doc: None,
+                };
+                let message = e.message().trim().to_string();
+                return Err(loc.at_span(
+                    e.span(),
+                    String::new(),
+                    format!("not valid TOML: {message}"),
+                ));
+            }
+        };
+        let loc = Locator {
+            file: path,
+            text,
+            doc: Some(&doc),
+        };
+        let raw: raw::RawScenario = toml_edit::de::from_document(doc.clone()).map_err(|e| {
+            let field = e.span().map(|s| loc.field_at(s.start)).unwrap_or_default();
+            let message = e.message().trim().to_string();
+            // serde names a missing field only in its message; point at the enclosing table.
+            let field = match missing_field(&message) {
+                Some(m) if field.is_empty() => m.to_string(),
+                Some(m) => format!("{field}.{m}"),
+                None => field,
+            };
+            loc.at_span(e.span(), field, message)
+        })?;
+        validate::validate(raw, &loc, overrides)
+    }
+
+    /// Ticks to integrate: `duration / dt`, rounded.
+    pub fn ticks(&self) -> u64 {
+        (self.duration / self.dt).round() as u64
+    }
+
+    pub fn robot_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// What each agent is told at start: its id, the rendezvous point, the control law.
+    pub fn agent_configs(&self) -> Vec<AgentConfig> {
+        (0..self.positions.len() as u32)
+            .map(|robot_id| AgentConfig {
+                robot_id,
+                _reserved: 0,
+                goal: self.rendezvous,
+                params: self.controller,
+            })
+            .collect()
+    }
+}
+
+fn missing_field(message: &str) -> Option<&str> {
+    let rest = message.strip_prefix("missing field `")?;
+    rest.split('`').next()
+}

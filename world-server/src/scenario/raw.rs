@@ -1,0 +1,96 @@
+//! The scenario file as written (format v1), before validation.
+
+use serde::Deserialize;
+
+fn default_dt() -> f64 {
+    0.01
+}
+fn default_k_gtg() -> f64 {
+    1.0
+}
+fn default_lambda_ob() -> f64 {
+    5.0
+}
+fn default_k_fw() -> f64 {
+    2.0
+}
+fn default_circulation() -> String {
+    "paper".into()
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScenario {
+    pub name: String,
+    pub description: Option<String>,
+    pub world: RawWorld,
+    pub robots: RawRobots,
+    pub rendezvous: RawRendezvous,
+    pub controller: RawController,
+    #[serde(default)]
+    pub obstacles: Vec<RawObstacle>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawWorld {
+    pub bounds: [[f64; 2]; 2],
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    pub duration: f64,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRobots {
+    pub radius: f64,
+    pub safe_distance: f64,
+    pub sensing_range: f64,
+    pub max_speed: f64,
+    pub positions: Option<Vec<[f64; 2]>>,
+    pub random: Option<RawRandom>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRandom {
+    pub count: u64,
+    pub seed: Option<u64>,
+    pub region: [[f64; 2]; 2],
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawRendezvous {
+    pub point: [f64; 2],
+    pub reach_radius: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawController {
+    pub kind: String,
+    #[serde(default = "default_k_gtg")]
+    pub k_gtg: f64,
+    #[serde(default = "default_lambda_ob")]
+    pub lambda_ob: f64,
+    #[serde(default = "default_k_fw")]
+    pub k_fw: f64,
+    #[serde(default = "default_circulation")]
+    pub circulation: String,
+}
+
+/// One `[[obstacles]]` entry; which fields it needs depends on `kind`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawObstacle {
+    pub kind: String,
+    pub center: Option<[f64; 2]>,
+    pub radius: Option<f64>,
+    pub min: Option<[f64; 2]>,
+    pub max: Option<[f64; 2]>,
+    pub angle: Option<f64>,
+    pub points: Option<Vec<[f64; 2]>>,
+}

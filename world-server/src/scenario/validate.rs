@@ -1,0 +1,556 @@
+//! Checks that turn a [`RawScenario`] into a runnable [`Scenario`].
+
+use super::error::Locator;
+use super::raw::{RawObstacle, RawScenario};
+use super::{MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, placement};
+use crate::geometry::{ObstacleMap, ObstacleSpec};
+use shared_types::{Circulation, ControllerKind, ControllerParams, Point2};
+
+type R<T> = Result<T, ScenarioError>;
+
+struct Checker<'a, 'b> {
+    loc: &'a Locator<'b>,
+    /// Fields replaced from the command line, with the flag that set them.
+    overridden: Vec<(&'static str, &'static str)>,
+}
+
+impl Checker<'_, '_> {
+    fn err(&self, field: &str, message: impl Into<String>) -> ScenarioError {
+        if let Some((_, flag)) = self.overridden.iter().find(|(f, _)| *f == field) {
+            return ScenarioError {
+                file: self.loc.file.to_path_buf(),
+                line: None,
+                column: None,
+                field: (*flag).to_string(),
+                message: message.into(),
+            };
+        }
+        self.loc.at_field(field, message)
+    }
+
+    fn finite(&self, field: &str, v: f64) -> R<f64> {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be a finite number, got {v}")))
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64) -> R<f64> {
+        self.finite(field, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be greater than 0, got {v}")))
+        }
+    }
+
+    fn point(&self, field: &str, p: [f64; 2]) -> R<Point2> {
+        self.finite(&format!("{field}[0]"), p[0])?;
+        self.finite(&format!("{field}[1]"), p[1])?;
+        Ok(p.into())
+    }
+
+    fn corners(&self, field: &str, b: [[f64; 2]; 2]) -> R<[Point2; 2]> {
+        let lo = self.point(&format!("{field}[0]"), b[0])?;
+        let hi = self.point(&format!("{field}[1]"), b[1])?;
+        if lo.x < hi.x && lo.y < hi.y {
+            Ok([lo, hi])
+        } else {
+            Err(self.err(
+                field,
+                format!(
+                    "min corner [{}, {}] must be below max corner [{}, {}] on both axes",
+                    lo.x, lo.y, hi.x, hi.y
+                ),
+            ))
+        }
+    }
+}
+
+fn in_bounds(b: &[Point2; 2], p: Point2) -> bool {
+    p.x >= b[0].x && p.x <= b[1].x && p.y >= b[0].y && p.y <= b[1].y
+}
+
+pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) -> R<Scenario> {
+    let mut overridden = Vec::new();
+    if let Some(k) = ov.controller {
+        raw.controller.kind = k.name().to_string();
+        overridden.push(("controller.kind", "--controller"));
+    }
+    if let Some(c) = ov.circulation {
+        raw.controller.circulation = c.name().to_string();
+        overridden.push(("controller.circulation", "--circulation"));
+    }
+    if let Some(d) = ov.duration {
+        raw.world.duration = d;
+        overridden.push(("world.duration", "--duration"));
+    }
+    if let Some(s) = ov.seed {
+        raw.world.seed = s;
+    }
+    let c = Checker { loc, overridden };
+
+    // Name: used in file names and topic names.
+    if raw.name.is_empty()
+        || !raw
+            .name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
+    {
+        return Err(c.err(
+            "name",
+            format!(
+                "must be non-empty and use only letters, digits, '-', '_' and '.', got {:?}",
+                raw.name
+            ),
+        ));
+    }
+
+    // World.
+    let bounds = c.corners("world.bounds", raw.world.bounds)?;
+    let dt = c.positive("world.dt", raw.world.dt)?;
+    let duration = c.positive("world.duration", raw.world.duration)?;
+    if duration / dt > 1e9 {
+        return Err(c.err(
+            "world.duration",
+            format!("{duration} s at dt = {dt} is more than 10^9 ticks"),
+        ));
+    }
+
+    // Robots.
+    let r = &raw.robots;
+    let robot = RobotSpec {
+        radius: c.positive("robots.radius", r.radius)?,
+        safe_distance: c.positive("robots.safe_distance", r.safe_distance)?,
+        sensing_range: c.positive("robots.sensing_range", r.sensing_range)?,
+        max_speed: c.positive("robots.max_speed", r.max_speed)?,
+    };
+    if robot.sensing_range < robot.safe_distance {
+        return Err(c.err(
+            "robots.sensing_range",
+            format!(
+                "must be at least safe_distance ({}), got {}",
+                robot.safe_distance, robot.sensing_range
+            ),
+        ));
+    }
+
+    // Obstacles (needed before placement).
+    let obstacles = raw
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| obstacle(&c, i, o))
+        .collect::<R<Vec<_>>>()?;
+    let map = ObstacleMap::new(&obstacles);
+
+    // Rendezvous.
+    let rendezvous = c.point("rendezvous.point", raw.rendezvous.point)?;
+    if !in_bounds(&bounds, rendezvous) {
+        return Err(c.err(
+            "rendezvous.point",
+            format!(
+                "[{}, {}] lies outside the world bounds",
+                rendezvous.x, rendezvous.y
+            ),
+        ));
+    }
+    if let Some(n) = map.nearest_within(rendezvous, 0.0) {
+        return Err(c.err(
+            "rendezvous.point",
+            format!(
+                "[{}, {}] lies inside obstacle {} ({})",
+                rendezvous.x,
+                rendezvous.y,
+                n.obstacle,
+                obstacles[n.obstacle].kind()
+            ),
+        ));
+    }
+
+    // Robot positions.
+    let positions = match (&r.positions, &r.random) {
+        (Some(_), Some(_)) => {
+            return Err(c.err(
+                "robots.random",
+                "give either `positions` or `[robots.random]`, not both",
+            ));
+        }
+        (None, None) => {
+            return Err(c.err(
+                "robots",
+                "missing robots: give `positions` or a `[robots.random]` table",
+            ));
+        }
+        (Some(ps), None) => {
+            if ps.is_empty() {
+                return Err(c.err("robots.positions", "needs at least one robot"));
+            }
+            if ps.len() > MAX_ROBOTS {
+                return Err(c.err(
+                    "robots.positions",
+                    format!(
+                        "{} robots is more than a run allows ({MAX_ROBOTS})",
+                        ps.len()
+                    ),
+                ));
+            }
+            ps.iter()
+                .enumerate()
+                .map(|(i, p)| c.point(&format!("robots.positions[{i}]"), *p))
+                .collect::<R<Vec<_>>>()?
+        }
+        (None, Some(rnd)) => {
+            if rnd.count == 0 {
+                return Err(c.err("robots.random.count", "needs at least one robot"));
+            }
+            if rnd.count > MAX_ROBOTS as u64 {
+                return Err(c.err(
+                    "robots.random.count",
+                    format!(
+                        "{} robots is more than a run allows ({MAX_ROBOTS})",
+                        rnd.count
+                    ),
+                ));
+            }
+            let region = c.corners("robots.random.region", rnd.region)?;
+            if !in_bounds(&bounds, region[0]) || !in_bounds(&bounds, region[1]) {
+                return Err(c.err("robots.random.region", "must lie inside the world bounds"));
+            }
+            let seed = rnd.seed.unwrap_or(raw.world.seed);
+            let clearance = robot.safe_distance.max(2.0 * robot.radius);
+            placement::place_random(rnd.count as usize, seed, region, clearance, &map).map_err(|k| {
+                c.err(
+                    "robots.random",
+                    format!(
+                        "could not place robot {k} of {} after {} tries: the region is too crowded for safe_distance {}",
+                        rnd.count,
+                        placement::MAX_TRIES_PER_ROBOT,
+                        robot.safe_distance
+                    ),
+                )
+            })?
+        }
+    };
+    let field_of = |i: usize| {
+        if r.positions.is_some() {
+            format!("robots.positions[{i}]")
+        } else {
+            "robots.random".to_string()
+        }
+    };
+    for (i, p) in positions.iter().enumerate() {
+        if !in_bounds(&bounds, *p) {
+            return Err(c.err(
+                &field_of(i),
+                format!(
+                    "robot {i} at [{}, {}] lies outside the world bounds",
+                    p.x, p.y
+                ),
+            ));
+        }
+        if let Some(n) = map.nearest_within(*p, robot.radius) {
+            if n.distance < robot.radius {
+                return Err(c.err(
+                    &field_of(i),
+                    format!(
+                        "robot {i} at [{}, {}] is inside obstacle {} ({}) or touches it",
+                        p.x,
+                        p.y,
+                        n.obstacle,
+                        obstacles[n.obstacle].kind()
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some((i, j)) = first_overlap(&positions, 2.0 * robot.radius) {
+        return Err(c.err(
+            &field_of(j),
+            format!(
+                "robots {i} and {j} overlap at the start (centres {:.3} apart, bodies need {})",
+                positions[i].distance(positions[j]),
+                2.0 * robot.radius
+            ),
+        ));
+    }
+
+    let reach_radius = match raw.rendezvous.reach_radius {
+        Some(v) => c.positive("rendezvous.reach_radius", v)?,
+        None => robot.safe_distance * (1.0 + (positions.len() as f64).sqrt()),
+    };
+
+    // Controller.
+    let kind = ControllerKind::from_name(&raw.controller.kind).ok_or_else(|| {
+        c.err(
+            "controller.kind",
+            format!(
+                "unknown controller {:?}; expected one of {}",
+                raw.controller.kind,
+                names(ControllerKind::ALL.iter().map(|k| k.name()))
+            ),
+        )
+    })?;
+    let circulation = Circulation::from_name(&raw.controller.circulation).ok_or_else(|| {
+        c.err(
+            "controller.circulation",
+            format!(
+                "unknown circulation rule {:?}; expected one of {}",
+                raw.controller.circulation,
+                names(Circulation::ALL.iter().map(|k| k.name()))
+            ),
+        )
+    })?;
+    let controller = ControllerParams {
+        kind,
+        circulation,
+        k_gtg: c.positive("controller.k_gtg", raw.controller.k_gtg)?,
+        lambda_ob: c.positive("controller.lambda_ob", raw.controller.lambda_ob)?,
+        k_fw: c.positive("controller.k_fw", raw.controller.k_fw)?,
+        safe_distance: robot.safe_distance,
+        max_speed: robot.max_speed,
+    };
+
+    Ok(Scenario {
+        name: raw.name,
+        description: raw.description,
+        source: loc.file.to_path_buf(),
+        bounds,
+        dt,
+        duration,
+        seed: raw.world.seed,
+        robot,
+        positions,
+        rendezvous,
+        reach_radius,
+        controller,
+        obstacles,
+    })
+}
+
+fn names<'a>(it: impl Iterator<Item = &'a str>) -> String {
+    it.map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", ")
+}
+
+fn obstacle(c: &Checker<'_, '_>, i: usize, o: &RawObstacle) -> R<ObstacleSpec> {
+    let f = |name: &str| format!("obstacles[{i}].{name}");
+    let allowed: &[&str] = match o.kind.as_str() {
+        "circle" => &["center", "radius"],
+        "rectangle" => &["min", "max", "angle"],
+        "polygon" => &["points"],
+        other => {
+            return Err(c.err(&f("kind"), format!("unknown obstacle kind {other:?}; expected \"circle\", \"rectangle\" or \"polygon\"")));
+        }
+    };
+    let present = [
+        ("center", o.center.is_some()),
+        ("radius", o.radius.is_some()),
+        ("min", o.min.is_some()),
+        ("max", o.max.is_some()),
+        ("angle", o.angle.is_some()),
+        ("points", o.points.is_some()),
+    ];
+    if let Some((name, _)) = present.iter().find(|(n, p)| *p && !allowed.contains(n)) {
+        return Err(c.err(
+            &f(name),
+            format!(
+                "a {} obstacle has no field `{name}` (it takes {})",
+                o.kind,
+                allowed.join(", ")
+            ),
+        ));
+    }
+    let need = |name: &str| {
+        c.err(
+            &format!("obstacles[{i}]"),
+            format!("missing field `{name}` for a {} obstacle", o.kind),
+        )
+    };
+    Ok(match o.kind.as_str() {
+        "circle" => ObstacleSpec::Circle {
+            center: c.point(&f("center"), o.center.ok_or_else(|| need("center"))?)?,
+            radius: c.positive(&f("radius"), o.radius.ok_or_else(|| need("radius"))?)?,
+        },
+        "rectangle" => {
+            let min = c.point(&f("min"), o.min.ok_or_else(|| need("min"))?)?;
+            let max = c.point(&f("max"), o.max.ok_or_else(|| need("max"))?)?;
+            if !(min.x < max.x && min.y < max.y) {
+                return Err(c.err(
+                    &f("max"),
+                    format!(
+                        "max [{}, {}] must be above min [{}, {}] on both axes",
+                        max.x, max.y, min.x, min.y
+                    ),
+                ));
+            }
+            let angle = c.finite(&f("angle"), o.angle.unwrap_or(0.0))?;
+            ObstacleSpec::Rectangle { min, max, angle }
+        }
+        _ => {
+            let raw_pts = o.points.as_ref().ok_or_else(|| need("points"))?;
+            let points = raw_pts
+                .iter()
+                .enumerate()
+                .map(|(k, p)| c.point(&format!("obstacles[{i}].points[{k}]"), *p))
+                .collect::<R<Vec<_>>>()?;
+            check_polygon(&points).map_err(|(k, m)| {
+                c.err(
+                    &format!(
+                        "obstacles[{i}].points{}",
+                        k.map(|k| format!("[{k}]")).unwrap_or_default()
+                    ),
+                    m,
+                )
+            })?;
+            ObstacleSpec::Polygon { points }
+        }
+    })
+}
+
+/// A polygon must have at least 3 distinct points, non-zero area and no crossing edges.
+/// The error names the offending point where there is one.
+pub(crate) fn check_polygon(p: &[Point2]) -> Result<(), (Option<usize>, String)> {
+    let n = p.len();
+    if n < 3 {
+        return Err((None, format!("a polygon needs at least 3 points, got {n}")));
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if p[i] == p[j] {
+                return Err((
+                    Some(j),
+                    format!("point {j} repeats point {i} [{}, {}]", p[i].x, p[i].y),
+                ));
+            }
+        }
+    }
+    let area2: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
+    if area2.abs() < 1e-12 {
+        return Err((None, "the polygon has zero area".into()));
+    }
+    for i in 0..n {
+        let (a, b) = (p[i], p[(i + 1) % n]);
+        for j in i + 1..n {
+            // Adjacent edges share a vertex; they only fail if they fold back onto each other.
+            let adjacent = j == i + 1 || (i == 0 && j == n - 1);
+            let (c, d) = (p[j], p[(j + 1) % n]);
+            if adjacent {
+                let shared = if j == i + 1 { b } else { a };
+                let (u, v) = if j == i + 1 { (a, d) } else { (b, c) };
+                if collinear_overlap(shared, u, v) {
+                    return Err((
+                        Some((j + 1) % n),
+                        format!("edges {i} and {j} fold back onto each other"),
+                    ));
+                }
+            } else if segments_intersect(a, b, c, d) {
+                return Err((
+                    Some(j),
+                    format!(
+                        "edge {i} (points {i}-{}) crosses edge {j} (points {j}-{}): the polygon is not simple",
+                        (i + 1) % n,
+                        (j + 1) % n
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn orient(a: Point2, b: Point2, c: Point2) -> f64 {
+    (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+}
+
+fn on_segment(a: Point2, b: Point2, p: Point2) -> bool {
+    p.x >= a.x.min(b.x) && p.x <= a.x.max(b.x) && p.y >= a.y.min(b.y) && p.y <= a.y.max(b.y)
+}
+
+fn segments_intersect(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
+    let (o1, o2, o3, o4) = (
+        orient(a, b, c),
+        orient(a, b, d),
+        orient(c, d, a),
+        orient(c, d, b),
+    );
+    if ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0))
+        && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0))
+    {
+        return true;
+    }
+    (o1 == 0.0 && on_segment(a, b, c))
+        || (o2 == 0.0 && on_segment(a, b, d))
+        || (o3 == 0.0 && on_segment(c, d, a))
+        || (o4 == 0.0 && on_segment(c, d, b))
+}
+
+/// Two edges `s-u` and `s-v` sharing vertex `s` lie on one line on the same side of `s`.
+fn collinear_overlap(s: Point2, u: Point2, v: Point2) -> bool {
+    orient(s, u, v) == 0.0 && ((u.x - s.x) * (v.x - s.x) + (u.y - s.y) * (v.y - s.y)) > 0.0
+}
+
+/// The first pair of points closer than `min_dist` (sweep over x), as `(earlier, later)` ids.
+fn first_overlap(p: &[Point2], min_dist: f64) -> Option<(usize, usize)> {
+    let mut order: Vec<usize> = (0..p.len()).collect();
+    order.sort_by(|&a, &b| p[a].x.total_cmp(&p[b].x).then(a.cmp(&b)));
+    let mut found: Option<(usize, usize)> = None;
+    for (k, &i) in order.iter().enumerate() {
+        for &j in &order[k + 1..] {
+            if p[j].x - p[i].x >= min_dist {
+                break;
+            }
+            if p[i].distance(p[j]) < min_dist {
+                let pair = (i.min(j), i.max(j));
+                if found.is_none_or(|f| pair.1 < f.1 || (pair.1 == f.1 && pair.0 < f.0)) {
+                    found = Some(pair);
+                }
+            }
+        }
+    }
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pts(v: &[[f64; 2]]) -> Vec<Point2> {
+        v.iter().map(|&p| p.into()).collect()
+    }
+
+    #[test]
+    fn polygon_checks() {
+        assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])).is_ok());
+        assert!(
+            check_polygon(&pts(&[
+                [58.0, 24.0],
+                [62.0, 24.0],
+                [62.0, 34.0],
+                [72.0, 34.0],
+                [72.0, 24.0],
+                [76.0, 24.0],
+                [76.0, 38.0],
+                [58.0, 38.0]
+            ]))
+            .is_ok()
+        );
+        // Bow tie: edges 0 and 2 cross.
+        assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])).is_err());
+        assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 0.0]])).is_err());
+        assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])).is_err());
+        assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])).is_err());
+    }
+
+    #[test]
+    fn overlap_sweep_finds_the_first_pair() {
+        let p = pts(&[[0.0, 0.0], [5.0, 0.0], [5.5, 0.0], [0.2, 0.1]]);
+        assert_eq!(first_overlap(&p, 1.0), Some((1, 2)));
+        assert_eq!(first_overlap(&pts(&[[0.0, 0.0], [2.0, 0.0]]), 1.0), None);
+    }
+}
