@@ -1,6 +1,21 @@
 //! The world server: owns the obstacle map and the ground truth, computes each robot's local
 //! sensing, applies the agents' commands and measures the run.
+//!
+//! Layout: [`scenario`] reads and validates files; [`geometry`] and [`grid`] answer spatial
+//! queries; [`sensing`] builds each robot's local view; [`world`] integrates; [`metrics`]
+//! and [`digest`] measure; [`transport`] is the seam to the agents; [`run`] ties them
+//! together and [`report`] shows it.
 
+pub mod cli;
+pub mod digest;
 pub mod geometry;
+pub mod grid;
+pub mod metrics;
+pub mod report;
 pub mod rng;
+pub mod run;
 pub mod scenario;
+pub mod sensing;
+pub mod summary;
+pub mod transport;
+pub mod world;

@@ -1,1 +1,142 @@
-fn main() {}
+//! `world-server`: runs scenarios. Argument parsing only; the work is in the library.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use shared_types::{Circulation, ControllerKind};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use world_server::cli;
+
+/// Simulates a swarm of robots agreeing on a rendezvous point while avoiding obstacles and
+/// each other, with the control strategies of the modified-NSB paper.
+#[derive(Parser, Debug)]
+#[command(name = "world-server", version, propagate_version = true)]
+struct Args {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scenario and report how the robots did.
+    ///
+    /// Exit codes: 0 the run finished (whatever the robots did), 2 bad input, 1 the run could
+    /// not be carried out, 130/143 stopped by SIGINT/SIGTERM (summary still written).
+    Run(RunArgs),
+    /// Validate a scenario and print what it contains, without running it.
+    Check {
+        /// Scenario file (TOML, format v1).
+        scenario: PathBuf,
+    },
+}
+
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Scenario file (TOML, format v1).
+    scenario: PathBuf,
+    /// Controller, replacing the scenario's `[controller].kind`.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerArg>,
+    /// Follow-wall direction rule of modified-nsb, replacing `[controller].circulation`.
+    #[arg(long, value_enum)]
+    circulation: Option<CirculationArg>,
+    /// Where agents run: one robot-agent process per robot, or inside the server.
+    #[arg(long, value_enum, default_value = "process")]
+    agents: AgentsArg,
+    /// lockstep: every tick waits for every agent (deterministic); realtime: ticks follow the
+    /// wall clock at 1/dt.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    mode: ModeArg,
+    /// Record the run to this MCAP file [default: runs/<scenario name>.mcap].
+    #[arg(long, conflicts_with = "no_record")]
+    record: Option<PathBuf>,
+    /// Do not record the run.
+    #[arg(long)]
+    no_record: bool,
+    /// Write the run summary as JSON to this file.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    /// Simulated seconds, replacing `[world].duration`.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Master seed, replacing `[world].seed`.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// No progress bar and no table.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum ControllerArg {
+    GoToGoal,
+    Nsb,
+    ModifiedNsb,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum CirculationArg {
+    Paper,
+    Clockwise,
+    CounterClockwise,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum AgentsArg {
+    Process,
+    InProcess,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug)]
+enum ModeArg {
+    Lockstep,
+    Realtime,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let result = match args.command {
+        Command::Check { scenario } => cli::check(&scenario),
+        Command::Run(a) => {
+            let stop = Arc::new(AtomicBool::new(false));
+            let signal = cli::install_stop_handler(&stop);
+            let req = cli::RunRequest {
+                scenario: a.scenario,
+                overrides: world_server::scenario::Overrides {
+                    controller: a.controller.map(|c| match c {
+                        ControllerArg::GoToGoal => ControllerKind::GoToGoal,
+                        ControllerArg::Nsb => ControllerKind::Nsb,
+                        ControllerArg::ModifiedNsb => ControllerKind::ModifiedNsb,
+                    }),
+                    circulation: a.circulation.map(|c| match c {
+                        CirculationArg::Paper => Circulation::Paper,
+                        CirculationArg::Clockwise => Circulation::Clockwise,
+                        CirculationArg::CounterClockwise => Circulation::CounterClockwise,
+                    }),
+                    duration: a.duration,
+                    seed: a.seed,
+                },
+                agents: match a.agents {
+                    AgentsArg::Process => world_server::run::AgentsMode::Process,
+                    AgentsArg::InProcess => world_server::run::AgentsMode::InProcess,
+                },
+                timing: match a.mode {
+                    ModeArg::Lockstep => world_server::run::Timing::Lockstep,
+                    ModeArg::Realtime => world_server::run::Timing::Realtime,
+                },
+                record: if a.no_record { cli::Record::Off } else { cli::Record::To(a.record) },
+                summary: a.summary,
+                quiet: a.quiet,
+            };
+            cli::run(&req, &stop, &signal)
+        }
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

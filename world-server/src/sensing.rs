@@ -1,0 +1,180 @@
+//! Local sensing: what each robot is given every tick, computed from the ground truth.
+//!
+//! A robot gets its own position, the nearest obstacle boundary point within its sensing
+//! range and the positions of the other robots within that range (nearest first, at most
+//! [`MAX_NEIGHBOURS`]). The same pass measures the ground-truth distances the metrics need,
+//! so neighbours are searched once per tick.
+
+use crate::geometry::ObstacleMap;
+use crate::grid::Grid;
+use crate::scenario::RobotSpec;
+use shared_types::{MAX_NEIGHBOURS, Point2, SensedObstacle, Sensing};
+
+/// Ground-truth facts of one tick, gathered while sensing.
+#[derive(Debug, Default)]
+pub struct Frame {
+    /// Signed distance from each robot centre to the nearest obstacle (infinite without any).
+    pub obstacle_distance: Vec<f64>,
+    /// Smallest centre-to-centre distance among pairs closer than the grid cell (infinite if none).
+    pub min_robot_distance: f64,
+    /// Pairs `(i, j)`, `i < j`, whose bodies overlap, sorted.
+    pub contacts: Vec<(u32, u32)>,
+}
+
+pub struct Sensor {
+    grid: Grid,
+    spec: RobotSpec,
+}
+
+impl Sensor {
+    pub fn new(bounds: [Point2; 2], spec: RobotSpec) -> Self {
+        // Cells wide enough for both sensing and body contact.
+        let cell = spec.sensing_range.max(2.0 * spec.radius);
+        Self {
+            grid: Grid::new(bounds, cell),
+            spec,
+        }
+    }
+
+    /// Fills `out[i]` with robot `i`'s sensing for `tick` and `frame` with the tick's facts.
+    pub fn sense(
+        &mut self,
+        positions: &[Point2],
+        map: &ObstacleMap,
+        tick: u64,
+        sim_time: f64,
+        out: &mut [Sensing],
+        frame: &mut Frame,
+    ) {
+        let range = self.spec.sensing_range;
+        let contact = 2.0 * self.spec.radius;
+        let pair_limit = self.grid.cell_size();
+        self.grid.rebuild(positions);
+        frame.obstacle_distance.clear();
+        frame.contacts.clear();
+        frame.min_robot_distance = f64::INFINITY;
+
+        for (i, (&x, s)) in positions.iter().zip(out.iter_mut()).enumerate() {
+            *s = Sensing {
+                tick,
+                sim_time,
+                robot_id: i as u32,
+                position: x,
+                ..Sensing::default()
+            };
+            match map.nearest_within(x, f64::INFINITY) {
+                Some(n) => {
+                    frame.obstacle_distance.push(n.distance);
+                    if n.distance <= range {
+                        s.has_obstacle = 1;
+                        s.obstacle = SensedObstacle {
+                            point: n.point,
+                            normal: n.normal,
+                            distance: n.distance,
+                        };
+                    }
+                }
+                None => frame.obstacle_distance.push(f64::INFINITY),
+            }
+
+            // Nearest neighbours, kept sorted by (distance, id) in a fixed-size array.
+            let mut near = [(f64::INFINITY, u32::MAX); MAX_NEIGHBOURS];
+            let mut count = 0usize;
+            self.grid.for_each_near(x, |j| {
+                if j as usize == i {
+                    return;
+                }
+                let d = x.distance(positions[j as usize]);
+                if (j as usize) > i && d < pair_limit {
+                    frame.min_robot_distance = frame.min_robot_distance.min(d);
+                    if d < contact {
+                        frame.contacts.push((i as u32, j));
+                    }
+                }
+                if d > range {
+                    return;
+                }
+                let key = (d, j);
+                if count < MAX_NEIGHBOURS || key < near[MAX_NEIGHBOURS - 1] {
+                    let mut k = count.min(MAX_NEIGHBOURS - 1);
+                    while k > 0 && key < near[k - 1] {
+                        near[k] = near[k - 1];
+                        k -= 1;
+                    }
+                    near[k] = key;
+                    count = (count + 1).min(MAX_NEIGHBOURS);
+                }
+            });
+            for (slot, &(_, j)) in s.neighbours.iter_mut().zip(&near[..count]) {
+                *slot = positions[j as usize];
+            }
+            s.neighbour_count = count as u32;
+        }
+        frame.contacts.sort_unstable();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::ObstacleSpec;
+    use crate::rng::SplitMix64;
+    use proptest::prelude::*;
+
+    fn spec(range: f64) -> RobotSpec {
+        RobotSpec { radius: 0.5, safe_distance: 2.0, sensing_range: range, max_speed: 3.0 }
+    }
+
+    #[test]
+    fn neighbours_are_nearest_first_and_capped() {
+        let bounds = [Point2::new(0.0, 0.0), Point2::new(20.0, 20.0)];
+        let mut pts = vec![Point2::new(10.0, 10.0)];
+        for k in 1..=12 {
+            pts.push(Point2::new(10.0 + 0.3 * k as f64, 10.0));
+        }
+        let mut sensor = Sensor::new(bounds, spec(4.0));
+        let mut out = vec![Sensing::default(); pts.len()];
+        let mut frame = Frame::default();
+        sensor.sense(&pts, &ObstacleMap::new(&[]), 0, 0.0, &mut out, &mut frame);
+        let n = out[0].neighbours();
+        assert_eq!(n.len(), MAX_NEIGHBOURS);
+        assert!(n.windows(2).all(|w| w[0].x < w[1].x));
+        assert_eq!(n[0], pts[1]);
+        assert!((frame.min_robot_distance - 0.3).abs() < 1e-9);
+        assert!(frame.contacts.contains(&(0, 1)));
+    }
+
+    proptest! {
+        /// Sensing never reports anything beyond the sensing range, and reports everything
+        /// within it (up to the neighbour cap).
+        #[test]
+        fn nothing_beyond_range(seed in any::<u64>(), n in 1usize..60, range in 2.0..8.0f64) {
+            let bounds = [Point2::new(0.0, 0.0), Point2::new(40.0, 40.0)];
+            let mut rng = SplitMix64::new(seed);
+            let pts: Vec<Point2> = (0..n).map(|_| Point2::new(rng.uniform(0.0, 40.0), rng.uniform(0.0, 40.0))).collect();
+            let map = ObstacleMap::new(&[
+                ObstacleSpec::Circle { center: Point2::new(10.0, 10.0), radius: 3.0 },
+                ObstacleSpec::Rectangle { min: Point2::new(20.0, 25.0), max: Point2::new(30.0, 30.0), angle: 0.4 },
+            ]);
+            let mut sensor = Sensor::new(bounds, spec(range));
+            let mut out = vec![Sensing::default(); n];
+            let mut frame = Frame::default();
+            sensor.sense(&pts, &map, 7, 0.07, &mut out, &mut frame);
+            for (i, s) in out.iter().enumerate() {
+                prop_assert_eq!(s.position, pts[i]);
+                for q in s.neighbours() {
+                    prop_assert!(q.distance(pts[i]) <= range);
+                }
+                let within = pts.iter().enumerate().filter(|&(j, q)| j != i && q.distance(pts[i]) <= range).count();
+                prop_assert_eq!(s.neighbours().len(), within.min(MAX_NEIGHBOURS));
+                match s.obstacle() {
+                    Some(o) => {
+                        prop_assert!(o.distance <= range);
+                        prop_assert!(o.point.distance(pts[i]) <= range + 1e-9);
+                    }
+                    None => prop_assert!(map.signed_distance(pts[i]) > range),
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,89 @@
+//! The run summary (`--summary`): the JSON object of `shared/spec/run-contract.md`.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+pub const FORMAT: &str = "rendezvous-run-summary/1";
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Collisions {
+    pub robot_obstacle: u64,
+    pub robot_robot: u64,
+}
+
+/// Wall time of whole ticks, in microseconds.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Latency {
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RobotSummary {
+    pub id: u32,
+    pub start: [f64; 2],
+    #[serde(rename = "final")]
+    pub final_position: [f64; 2],
+    pub distance_to_goal: f64,
+    pub reached: bool,
+    pub path_length: f64,
+    /// Ticks per behaviour mode, every mode listed (`missed` for ticks without a valid command).
+    pub mode_ticks: BTreeMap<String, u64>,
+    pub missed_commands: u64,
+    /// Of the missed commands, those that arrived but were refused (NaN, infinite, malformed).
+    pub refused_commands: u64,
+}
+
+/// Required fields first, in the contract's order; additions after them.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RunSummary {
+    pub format: &'static str,
+    pub scenario: String,
+    pub controller: String,
+    pub agents: String,
+    pub mode: String,
+    pub robots: usize,
+    pub ticks: u64,
+    pub sim_time: f64,
+    pub wall_time_s: f64,
+    pub reached: usize,
+    pub all_reached: bool,
+    pub time_to_consensus: Option<f64>,
+    /// `null` for a world without obstacles.
+    pub min_obstacle_distance: Option<f64>,
+    /// `null` for a single robot.
+    pub min_robot_distance: Option<f64>,
+    pub collisions: Collisions,
+    pub trajectory_digest: String,
+    pub tick_latency_us: Latency,
+    pub per_robot: Vec<RobotSummary>,
+    // Additions to the contract.
+    pub circulation: String,
+    pub seed: u64,
+    pub dt: f64,
+    pub rendezvous: [f64; 2],
+    pub reach_radius: f64,
+    pub missed_commands: u64,
+    pub refused_commands: u64,
+    /// Realtime mode: ticks whose work took longer than `dt`.
+    pub overrun_ticks: u64,
+    /// The run was stopped (Ctrl-C, SIGTERM) before its duration.
+    pub interrupted: bool,
+}
+
+impl RunSummary {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("summary values are finite")
+    }
+}
+
+/// p50, p99 and max of `samples` (reorders them).
+pub fn latency(samples: &mut [f64]) -> Latency {
+    if samples.is_empty() {
+        return Latency { p50: 0.0, p99: 0.0, max: 0.0 };
+    }
+    samples.sort_unstable_by(f64::total_cmp);
+    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+    Latency { p50: at(0.5), p99: at(0.99), max: samples[samples.len() - 1] }
+}

@@ -1,0 +1,98 @@
+//! The ground truth: robot positions as single integrators, stepped by the agents' commands.
+
+use shared_types::{Command, Mode, Point2};
+
+/// What the world made of one robot's command for one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Applied {
+    /// A valid command for this tick and robot.
+    Ok(Mode),
+    /// No command arrived (or it answered another tick): the robot held still.
+    Missed,
+    /// A command arrived but was refused (non-finite velocity, unknown mode, wrong robot):
+    /// the robot held still.
+    Refused,
+}
+
+/// Checks one robot's command for `tick`. Returns the velocity to apply and what happened.
+pub fn validate_command(robot: u32, tick: u64, cmd: Option<&Command>) -> (Point2, Applied) {
+    match cmd {
+        None => (Point2::ZERO, Applied::Missed),
+        Some(c) if c.tick != tick => (Point2::ZERO, Applied::Missed),
+        Some(c) if c.robot_id != robot => (Point2::ZERO, Applied::Refused),
+        Some(c) => match c.validated_mode() {
+            Some(mode) => (c.velocity, Applied::Ok(mode)),
+            None => (Point2::ZERO, Applied::Refused),
+        },
+    }
+}
+
+/// `sat(v, max_speed)`: `v` scaled down to at most `max_speed`.
+pub fn saturate(v: Point2, max_speed: f64) -> Point2 {
+    let n = v.norm();
+    if n > max_speed {
+        Point2::new(v.x * max_speed / n, v.y * max_speed / n)
+    } else {
+        v
+    }
+}
+
+/// Robot positions and the velocities last applied.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldState {
+    pub tick: u64,
+    pub positions: Vec<Point2>,
+    pub velocities: Vec<Point2>,
+}
+
+impl WorldState {
+    pub fn new(positions: Vec<Point2>) -> Self {
+        let n = positions.len();
+        Self {
+            tick: 0,
+            positions,
+            velocities: vec![Point2::ZERO; n],
+        }
+    }
+
+    /// One tick: `x += dt * sat(v, max_speed)` for every robot. A function of the state and
+    /// the (already validated, finite) velocities only.
+    pub fn step(&mut self, velocities: &[Point2], dt: f64, max_speed: f64) {
+        for ((x, applied), v) in self.positions.iter_mut().zip(self.velocities.iter_mut()).zip(velocities) {
+            let v = saturate(*v, max_speed);
+            x.x += dt * v.x;
+            x.y += dt * v.y;
+            *applied = v;
+        }
+        self.tick += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_saturates_and_integrates() {
+        let mut w = WorldState::new(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 1.0)]);
+        w.step(&[Point2::new(30.0, 40.0), Point2::new(1.0, 0.0)], 0.01, 3.0);
+        assert!((w.positions[0].x - 0.018).abs() < 1e-15 && (w.positions[0].y - 0.024).abs() < 1e-15);
+        assert_eq!(w.positions[1], Point2::new(1.01, 1.0));
+        assert_eq!(w.tick, 1);
+    }
+
+    #[test]
+    fn bad_commands_hold_the_robot_still() {
+        let ok = Command::new(2, 5, Point2::new(1.0, 0.0), Mode::GoToGoal);
+        assert_eq!(validate_command(2, 5, Some(&ok)), (Point2::new(1.0, 0.0), Applied::Ok(Mode::GoToGoal)));
+        let nan = Command { velocity: Point2::new(f64::NAN, 0.0), ..ok };
+        assert_eq!(validate_command(2, 5, Some(&nan)), (Point2::ZERO, Applied::Refused));
+        let inf = Command { velocity: Point2::new(0.0, f64::INFINITY), ..ok };
+        assert_eq!(validate_command(2, 5, Some(&inf)).1, Applied::Refused);
+        let bad_mode = Command { mode: 99, ..ok };
+        assert_eq!(validate_command(2, 5, Some(&bad_mode)).1, Applied::Refused);
+        assert_eq!(validate_command(3, 5, Some(&ok)).1, Applied::Refused);
+        assert_eq!(validate_command(2, 6, Some(&ok)).1, Applied::Missed);
+        assert_eq!(validate_command(2, 5, None).1, Applied::Missed);
+    }
+}
