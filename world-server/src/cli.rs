@@ -67,8 +67,13 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
     match &req.record {
         Record::Off => {}
         Record::To(path) if !recorder::AVAILABLE => {
-            let path = path.clone().unwrap_or_else(|| PathBuf::from(format!("runs/{}.mcap", scenario.name)));
-            eprintln!("note: recording is not built yet; {} is not written (pass --no-record to silence this)", path.display());
+            let path = path
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("runs/{}.mcap", scenario.name)));
+            eprintln!(
+                "note: recording is not built yet; {} is not written (pass --no-record to silence this)",
+                path.display()
+            );
         }
         Record::To(_) => {}
     }
@@ -88,7 +93,9 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
     .map_err(|e| CliError::Failed(e.0))?;
 
     if let Some(p) = &req.summary {
-        std::fs::write(p, summary.to_json() + "\n").map_err(|e| CliError::Failed(format!("cannot write the summary {}: {e}", p.display())))?;
+        std::fs::write(p, summary.to_json() + "\n").map_err(|e| {
+            CliError::Failed(format!("cannot write the summary {}: {e}", p.display()))
+        })?;
     }
     if !req.quiet {
         print!("{}", table(&summary));
@@ -101,11 +108,18 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
 
 /// Fails early, before a long run, when the summary could not be written.
 fn check_writable(p: &Path) -> Result<(), CliError> {
-    let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = p
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if dir.is_dir() {
         Ok(())
     } else {
-        Err(CliError::BadInput(format!("cannot write the summary {}: folder {} does not exist", p.display(), dir.display())))
+        Err(CliError::BadInput(format!(
+            "cannot write the summary {}: folder {} does not exist",
+            p.display(),
+            dir.display()
+        )))
     }
 }
 
@@ -118,9 +132,29 @@ pub fn check(path: &Path) -> Result<u8, CliError> {
         println!("  description   {}", d.lines().next().unwrap_or(""));
     }
     println!("  robots        {}", s.robot_count());
-    println!("  obstacles     {}", s.obstacles.iter().map(|o| o.kind()).collect::<Vec<_>>().join(", "));
-    println!("  rendezvous    [{}, {}] within {:.3}", s.rendezvous.x, s.rendezvous.y, s.reach_radius);
-    println!("  controller    {} (circulation {})", s.controller.kind.name(), s.controller.circulation.name());
-    println!("  time          {} s at dt {} ({} ticks), seed {}", s.duration, s.dt, s.ticks(), s.seed);
+    println!(
+        "  obstacles     {}",
+        s.obstacles
+            .iter()
+            .map(|o| o.kind())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!(
+        "  rendezvous    [{}, {}] within {:.3}",
+        s.rendezvous.x, s.rendezvous.y, s.reach_radius
+    );
+    println!(
+        "  controller    {} (circulation {})",
+        s.controller.kind.name(),
+        s.controller.circulation.name()
+    );
+    println!(
+        "  time          {} s at dt {} ({} ticks), seed {}",
+        s.duration,
+        s.dt,
+        s.ticks(),
+        s.seed
+    );
     Ok(0)
 }

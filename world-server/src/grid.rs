@@ -25,7 +25,9 @@ impl Grid {
     pub fn new(bounds: [Point2; 2], cell: f64) -> Self {
         let w = bounds[1].x - bounds[0].x;
         let h = bounds[1].y - bounds[0].y;
-        let cell = cell.max(w / MAX_CELLS_PER_AXIS as f64).max(h / MAX_CELLS_PER_AXIS as f64);
+        let cell = cell
+            .max(w / MAX_CELLS_PER_AXIS as f64)
+            .max(h / MAX_CELLS_PER_AXIS as f64);
         let nx = ((w / cell).ceil() as usize).max(1);
         let ny = ((h / cell).ceil() as usize).max(1);
         Self {
@@ -64,7 +66,8 @@ impl Grid {
         self.items.clear();
         self.items.resize(positions.len(), 0);
         self.cursor.clear();
-        self.cursor.extend_from_slice(&self.starts[..self.nx * self.ny]);
+        self.cursor
+            .extend_from_slice(&self.starts[..self.nx * self.ny]);
         for (i, &c) in self.cell_of.iter().enumerate() {
             let slot = &mut self.cursor[c as usize];
             self.items[*slot as usize] = i as u32;
@@ -82,7 +85,10 @@ impl Grid {
         let (y0, y1) = (cy.saturating_sub(1), (cy + 1).min(self.ny - 1));
         for y in y0..=y1 {
             let row = y * self.nx;
-            let (a, b) = (self.starts[row + x0] as usize, self.starts[row + x1 + 1] as usize);
+            let (a, b) = (
+                self.starts[row + x0] as usize,
+                self.starts[row + x1 + 1] as usize,
+            );
             for &id in &self.items[a..b] {
                 f(id);
             }
@@ -104,7 +110,9 @@ mod tests {
         let bounds = [Point2::new(0.0, 0.0), Point2::new(50.0, 30.0)];
         let mut rng = SplitMix64::new(3);
         // Some points outside the bounds too: they are clamped into border cells.
-        let pts: Vec<Point2> = (0..400).map(|_| Point2::new(rng.uniform(-5.0, 55.0), rng.uniform(-5.0, 35.0))).collect();
+        let pts: Vec<Point2> = (0..400)
+            .map(|_| Point2::new(rng.uniform(-5.0, 55.0), rng.uniform(-5.0, 35.0)))
+            .collect();
         let mut g = Grid::new(bounds, 4.0);
         g.rebuild(&pts);
         for (i, p) in pts.iter().enumerate() {

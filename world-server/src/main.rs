@@ -58,7 +58,7 @@ struct RunArgs {
     #[arg(long)]
     summary: Option<PathBuf>,
     /// Simulated seconds, replacing `[world].duration`.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Master seed, replacing `[world].seed`.
     #[arg(long)]
@@ -125,7 +125,11 @@ fn main() -> ExitCode {
                     ModeArg::Lockstep => world_server::run::Timing::Lockstep,
                     ModeArg::Realtime => world_server::run::Timing::Realtime,
                 },
-                record: if a.no_record { cli::Record::Off } else { cli::Record::To(a.record) },
+                record: if a.no_record {
+                    cli::Record::Off
+                } else {
+                    cli::Record::To(a.record)
+                },
                 summary: a.summary,
                 quiet: a.quiet,
             };

@@ -63,11 +63,18 @@ impl Metrics {
         }
         self.min_robot_distance = self.min_robot_distance.min(frame.min_robot_distance);
         // A contact counts once until it ends: count pairs not in contact last tick.
-        let new = frame.contacts.iter().filter(|p| self.prev_contacts.binary_search(p).is_err()).count();
+        let new = frame
+            .contacts
+            .iter()
+            .filter(|p| self.prev_contacts.binary_search(p).is_err())
+            .count();
         self.robot_robot_contacts += new as u64;
         self.prev_contacts.clone_from(&frame.contacts);
 
-        self.reached_now = positions.iter().filter(|x| x.distance(self.rendezvous) <= self.reach_radius).count();
+        self.reached_now = positions
+            .iter()
+            .filter(|x| x.distance(self.rendezvous) <= self.reach_radius)
+            .count();
         if self.reached_now == positions.len() {
             self.consensus_since.get_or_insert(t);
         } else {
@@ -115,7 +122,11 @@ mod tests {
     use super::*;
 
     fn frame(d: &[f64], contacts: &[(u32, u32)], min_rr: f64) -> Frame {
-        Frame { obstacle_distance: d.to_vec(), min_robot_distance: min_rr, contacts: contacts.to_vec() }
+        Frame {
+            obstacle_distance: d.to_vec(),
+            min_robot_distance: min_rr,
+            contacts: contacts.to_vec(),
+        }
     }
 
     #[test]

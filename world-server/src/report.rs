@@ -22,7 +22,11 @@ impl Progress {
                 .expect("static template")
                 .progress_chars("=> "),
         );
-        Self { bar, robots, started: Instant::now() }
+        Self {
+            bar,
+            robots,
+            started: Instant::now(),
+        }
     }
 
     pub fn finish(&self) {
@@ -34,7 +38,10 @@ impl Observer for Progress {
     fn progress(&mut self, tick: u64, _ticks: u64, sim_time: f64, reached: usize) {
         let rate = tick as f64 / self.started.elapsed().as_secs_f64().max(1e-9);
         self.bar.set_position(tick);
-        self.bar.set_message(format!("sim {sim_time:8.2} s  {rate:9.0} ticks/s  reached {reached}/{}", self.robots));
+        self.bar.set_message(format!(
+            "sim {sim_time:8.2} s  {rate:9.0} ticks/s  reached {reached}/{}",
+            self.robots
+        ));
     }
 }
 
@@ -47,16 +54,64 @@ pub fn table(s: &RunSummary) -> String {
     let mut out = String::new();
     let rows: Vec<(&str, String)> = vec![
         ("scenario", s.scenario.clone()),
-        ("controller", format!("{} (circulation {})", s.controller, s.circulation)),
+        (
+            "controller",
+            format!("{} (circulation {})", s.controller, s.circulation),
+        ),
         ("agents / mode", format!("{} / {}", s.agents, s.mode)),
-        ("robots reached", format!("{} of {}{}", s.reached, s.robots, if s.all_reached { "  (all)" } else { "" })),
+        (
+            "robots reached",
+            format!(
+                "{} of {}{}",
+                s.reached,
+                s.robots,
+                if s.all_reached { "  (all)" } else { "" }
+            ),
+        ),
         ("time to consensus", opt(s.time_to_consensus, " s")),
-        ("collisions", format!("robot-obstacle {}, robot-robot {}", s.collisions.robot_obstacle, s.collisions.robot_robot)),
-        ("min distance", format!("to obstacle {}, between robots {}", opt(s.min_obstacle_distance, ""), opt(s.min_robot_distance, ""))),
-        ("missed commands", format!("{} ({} refused)", s.missed_commands, s.refused_commands)),
-        ("ticks", format!("{} ({:.2} s simulated{})", s.ticks, s.sim_time, if s.interrupted { ", interrupted" } else { "" })),
-        ("tick latency", format!("p50 {:.1} us, p99 {:.1} us, max {:.1} us", s.tick_latency_us.p50, s.tick_latency_us.p99, s.tick_latency_us.max)),
-        ("wall time", format!("{:.3} s ({:.0} ticks/s)", s.wall_time_s, s.ticks as f64 / s.wall_time_s.max(1e-9))),
+        (
+            "collisions",
+            format!(
+                "robot-obstacle {}, robot-robot {}",
+                s.collisions.robot_obstacle, s.collisions.robot_robot
+            ),
+        ),
+        (
+            "min distance",
+            format!(
+                "to obstacle {}, between robots {}",
+                opt(s.min_obstacle_distance, ""),
+                opt(s.min_robot_distance, "")
+            ),
+        ),
+        (
+            "missed commands",
+            format!("{} ({} refused)", s.missed_commands, s.refused_commands),
+        ),
+        (
+            "ticks",
+            format!(
+                "{} ({:.2} s simulated{})",
+                s.ticks,
+                s.sim_time,
+                if s.interrupted { ", interrupted" } else { "" }
+            ),
+        ),
+        (
+            "tick latency",
+            format!(
+                "p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+                s.tick_latency_us.p50, s.tick_latency_us.p99, s.tick_latency_us.max
+            ),
+        ),
+        (
+            "wall time",
+            format!(
+                "{:.3} s ({:.0} ticks/s)",
+                s.wall_time_s,
+                s.ticks as f64 / s.wall_time_s.max(1e-9)
+            ),
+        ),
         ("digest", s.trajectory_digest.clone()),
     ];
     for (k, v) in rows {
@@ -65,10 +120,18 @@ pub fn table(s: &RunSummary) -> String {
     let modes = dominant_modes(s);
     if !modes.is_empty() {
         let total: u64 = modes.iter().map(|m| m.1).sum();
-        let shares: Vec<String> = modes.iter().map(|(k, v)| format!("{k} {:.0}%", 100.0 * *v as f64 / total as f64)).collect();
+        let shares: Vec<String> = modes
+            .iter()
+            .map(|(k, v)| format!("{k} {:.0}%", 100.0 * *v as f64 / total as f64))
+            .collect();
         let _ = writeln!(out, "  {:<18} {}", "modes", shares.join(", "));
     }
-    let stuck: Vec<String> = s.per_robot.iter().filter(|r| !r.reached).map(|r| format!("{} ({:.1} from goal)", r.id, r.distance_to_goal)).collect();
+    let stuck: Vec<String> = s
+        .per_robot
+        .iter()
+        .filter(|r| !r.reached)
+        .map(|r| format!("{} ({:.1} from goal)", r.id, r.distance_to_goal))
+        .collect();
     if !stuck.is_empty() {
         let _ = writeln!(out, "  {:<18} {}", "not reached", stuck.join(", "));
     }

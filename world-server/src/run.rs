@@ -70,7 +70,11 @@ pub struct RunOptions<'a> {
 }
 
 /// Runs `scenario` with agents as `opts` says.
-pub fn run(scenario: &Scenario, opts: &RunOptions<'_>, observer: &mut dyn Observer) -> Result<RunSummary, RunError> {
+pub fn run(
+    scenario: &Scenario,
+    opts: &RunOptions<'_>,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, RunError> {
     match opts.agents {
         AgentsMode::InProcess => {
             let mut link = InProcess::new(&scenario.agent_configs());
@@ -99,7 +103,12 @@ pub fn run_with_link(
     let map = ObstacleMap::new(&scenario.obstacles);
     let mut sensor = Sensor::new(scenario.bounds, scenario.robot);
     let mut world = WorldState::new(scenario.positions.clone());
-    let mut metrics = Metrics::new(&world.positions, scenario.robot.radius, scenario.rendezvous, scenario.reach_radius);
+    let mut metrics = Metrics::new(
+        &world.positions,
+        scenario.robot.radius,
+        scenario.rendezvous,
+        scenario.reach_radius,
+    );
     let mut digest = Digest::default();
     let mut sensing = vec![Sensing::default(); n];
     let mut frame = Frame::default();
@@ -129,7 +138,8 @@ pub fn run_with_link(
             break;
         }
 
-        link.exchange(&sensing, &mut commands).map_err(|e| RunError(format!("tick {tick}: {e}")))?;
+        link.exchange(&sensing, &mut commands)
+            .map_err(|e| RunError(format!("tick {tick}: {e}")))?;
         for (i, (c, v)) in commands.iter_mut().zip(velocities.iter_mut()).enumerate() {
             let (vel, applied) = validate_command(i as u32, tick, c.as_ref());
             *v = vel;
@@ -148,7 +158,7 @@ pub fn run_with_link(
                 None => overruns += 1,
             }
         }
-        if tick % PROGRESS_EVERY == 0 {
+        if tick.is_multiple_of(PROGRESS_EVERY) {
             observer.progress(tick, ticks, tick as f64 * dt, metrics.reached_now);
         }
     }
@@ -165,7 +175,10 @@ pub fn run_with_link(
                 distance_to_goal: x.distance(scenario.rendezvous),
                 reached: metrics.reached(x),
                 path_length: metrics.path_length[i],
-                mode_ticks: metrics.mode_ticks[i].iter().map(|(k, v)| (k.to_string(), v)).collect(),
+                mode_ticks: metrics.mode_ticks[i]
+                    .iter()
+                    .map(|(k, v)| (k.to_string(), v))
+                    .collect(),
                 missed_commands: metrics.missed[i],
                 refused_commands: metrics.refused[i],
             }

@@ -2,7 +2,8 @@
 //!
 //! A robot gets its own position, the nearest obstacle boundary point within its sensing
 //! range and the positions of the other robots within that range (nearest first, at most
-//! [`MAX_NEIGHBOURS`]). The same pass measures the ground-truth distances the metrics need,
+//! [`MAX_NEIGHBOURS`]). A robot inside an obstacle (a collision) is always given the nearest
+//! boundary point, however far, so that it can be pushed out. The same pass measures the ground-truth distances the metrics need,
 //! so neighbours are searched once per tick.
 
 use crate::geometry::ObstacleMap;
@@ -122,7 +123,12 @@ mod tests {
     use proptest::prelude::*;
 
     fn spec(range: f64) -> RobotSpec {
-        RobotSpec { radius: 0.5, safe_distance: 2.0, sensing_range: range, max_speed: 3.0 }
+        RobotSpec {
+            radius: 0.5,
+            safe_distance: 2.0,
+            sensing_range: range,
+            max_speed: 3.0,
+        }
     }
 
     #[test]
@@ -170,7 +176,9 @@ mod tests {
                 match s.obstacle() {
                     Some(o) => {
                         prop_assert!(o.distance <= range);
-                        prop_assert!(o.point.distance(pts[i]) <= range + 1e-9);
+                        // Outside an obstacle the point is within range; a robot inside one
+                        // (a collision) is always told where the boundary is, to get out.
+                        prop_assert!(o.distance < 0.0 || o.point.distance(pts[i]) <= range + 1e-9);
                     }
                     None => prop_assert!(map.signed_distance(pts[i]) > range),
                 }

@@ -81,9 +81,17 @@ impl RunSummary {
 /// p50, p99 and max of `samples` (reorders them).
 pub fn latency(samples: &mut [f64]) -> Latency {
     if samples.is_empty() {
-        return Latency { p50: 0.0, p99: 0.0, max: 0.0 };
+        return Latency {
+            p50: 0.0,
+            p99: 0.0,
+            max: 0.0,
+        };
     }
     samples.sort_unstable_by(f64::total_cmp);
     let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
-    Latency { p50: at(0.5), p99: at(0.99), max: samples[samples.len() - 1] }
+    Latency {
+        p50: at(0.5),
+        p99: at(0.99),
+        max: samples[samples.len() - 1],
+    }
 }

@@ -16,7 +16,11 @@ pub struct LinkError(pub String);
 pub trait AgentLink {
     /// Delivers `sensing[i]` to robot `i`'s agent only, and fills `commands[i]` with its
     /// answer, or `None` when none arrived in time.
-    fn exchange(&mut self, sensing: &[Sensing], commands: &mut [Option<Command>]) -> Result<(), LinkError>;
+    fn exchange(
+        &mut self,
+        sensing: &[Sensing],
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError>;
 }
 
 /// Agents run inside the world server, one after another, each given only its own sensing.
@@ -33,7 +37,11 @@ impl InProcess {
 }
 
 impl AgentLink for InProcess {
-    fn exchange(&mut self, sensing: &[Sensing], commands: &mut [Option<Command>]) -> Result<(), LinkError> {
+    fn exchange(
+        &mut self,
+        sensing: &[Sensing],
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError> {
         for ((agent, s), c) in self.agents.iter_mut().zip(sensing).zip(commands.iter_mut()) {
             *c = Some(agent.step(s));
         }

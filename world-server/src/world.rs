@@ -58,7 +58,12 @@ impl WorldState {
     /// One tick: `x += dt * sat(v, max_speed)` for every robot. A function of the state and
     /// the (already validated, finite) velocities only.
     pub fn step(&mut self, velocities: &[Point2], dt: f64, max_speed: f64) {
-        for ((x, applied), v) in self.positions.iter_mut().zip(self.velocities.iter_mut()).zip(velocities) {
+        for ((x, applied), v) in self
+            .positions
+            .iter_mut()
+            .zip(self.velocities.iter_mut())
+            .zip(velocities)
+        {
             let v = saturate(*v, max_speed);
             x.x += dt * v.x;
             x.y += dt * v.y;
@@ -76,7 +81,9 @@ mod tests {
     fn step_saturates_and_integrates() {
         let mut w = WorldState::new(vec![Point2::new(0.0, 0.0), Point2::new(1.0, 1.0)]);
         w.step(&[Point2::new(30.0, 40.0), Point2::new(1.0, 0.0)], 0.01, 3.0);
-        assert!((w.positions[0].x - 0.018).abs() < 1e-15 && (w.positions[0].y - 0.024).abs() < 1e-15);
+        assert!(
+            (w.positions[0].x - 0.018).abs() < 1e-15 && (w.positions[0].y - 0.024).abs() < 1e-15
+        );
         assert_eq!(w.positions[1], Point2::new(1.01, 1.0));
         assert_eq!(w.tick, 1);
     }
@@ -84,10 +91,22 @@ mod tests {
     #[test]
     fn bad_commands_hold_the_robot_still() {
         let ok = Command::new(2, 5, Point2::new(1.0, 0.0), Mode::GoToGoal);
-        assert_eq!(validate_command(2, 5, Some(&ok)), (Point2::new(1.0, 0.0), Applied::Ok(Mode::GoToGoal)));
-        let nan = Command { velocity: Point2::new(f64::NAN, 0.0), ..ok };
-        assert_eq!(validate_command(2, 5, Some(&nan)), (Point2::ZERO, Applied::Refused));
-        let inf = Command { velocity: Point2::new(0.0, f64::INFINITY), ..ok };
+        assert_eq!(
+            validate_command(2, 5, Some(&ok)),
+            (Point2::new(1.0, 0.0), Applied::Ok(Mode::GoToGoal))
+        );
+        let nan = Command {
+            velocity: Point2::new(f64::NAN, 0.0),
+            ..ok
+        };
+        assert_eq!(
+            validate_command(2, 5, Some(&nan)),
+            (Point2::ZERO, Applied::Refused)
+        );
+        let inf = Command {
+            velocity: Point2::new(0.0, f64::INFINITY),
+            ..ok
+        };
         assert_eq!(validate_command(2, 5, Some(&inf)).1, Applied::Refused);
         let bad_mode = Command { mode: 99, ..ok };
         assert_eq!(validate_command(2, 5, Some(&bad_mode)).1, Applied::Refused);

@@ -250,19 +250,19 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
                 ),
             ));
         }
-        if let Some(n) = map.nearest_within(*p, robot.radius) {
-            if n.distance < robot.radius {
-                return Err(c.err(
-                    &field_of(i),
-                    format!(
-                        "robot {i} at [{}, {}] is inside obstacle {} ({}) or touches it",
-                        p.x,
-                        p.y,
-                        n.obstacle,
-                        obstacles[n.obstacle].kind()
-                    ),
-                ));
-            }
+        if let Some(n) = map.nearest_within(*p, robot.radius)
+            && n.distance < robot.radius
+        {
+            return Err(c.err(
+                &field_of(i),
+                format!(
+                    "robot {i} at [{}, {}] is inside obstacle {} ({}) or touches it",
+                    p.x,
+                    p.y,
+                    n.obstacle,
+                    obstacles[n.obstacle].kind()
+                ),
+            ));
         }
     }
     if let Some((i, j)) = first_overlap(&positions, 2.0 * robot.radius) {
@@ -425,15 +425,6 @@ pub(crate) fn check_polygon(p: &[Point2]) -> Result<(), (Option<usize>, String)>
             }
         }
     }
-    let area2: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (p[i], p[(i + 1) % n]);
-            a.x * b.y - b.x * a.y
-        })
-        .sum();
-    if area2.abs() < 1e-12 {
-        return Err((None, "the polygon has zero area".into()));
-    }
     for i in 0..n {
         let (a, b) = (p[i], p[(i + 1) % n]);
         for j in i + 1..n {
@@ -460,6 +451,15 @@ pub(crate) fn check_polygon(p: &[Point2]) -> Result<(), (Option<usize>, String)>
                 ));
             }
         }
+    }
+    let area2: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (p[i], p[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
+    if area2.abs() < 1e-12 {
+        return Err((None, "the polygon has zero area".into()));
     }
     Ok(())
 }

@@ -1,0 +1,222 @@
+//! `world-server run` as `shared/spec/run-contract.md` specifies it: flags, exit codes and
+//! the summary JSON field for field.
+
+use rendezvous_tests::{Scratch, bin, scenario_path};
+use serde_json::Value;
+use std::process::{Command, Output};
+
+fn world_server(args: &[&str]) -> Output {
+    Command::new(bin("world-server"))
+        .args(args)
+        .output()
+        .expect("world-server starts")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn comparison_summary_matches_the_contract() {
+    let dir = Scratch::new("contract");
+    let summary = dir.path("s.json");
+    let sc = scenario_path("sec7-comparison");
+    let out = world_server(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--no-record",
+        "--quiet",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let text = std::fs::read_to_string(&summary).unwrap();
+    assert!(!text.contains("NaN") && !text.contains("Infinity"));
+    let s: Value = serde_json::from_str(&text).unwrap();
+
+    assert_eq!(s["format"], "rendezvous-run-summary/1");
+    assert_eq!(s["scenario"], "sec7-comparison");
+    assert_eq!(s["controller"], "modified-nsb");
+    assert_eq!(s["agents"], "in-process");
+    assert_eq!(s["mode"], "lockstep");
+    assert_eq!(s["robots"], 10);
+    assert_eq!(s["ticks"], 30_000);
+    assert!((s["sim_time"].as_f64().unwrap() - 300.0).abs() < 1e-9);
+    assert!(s["wall_time_s"].as_f64().unwrap() > 0.0);
+    assert!(s["reached"].is_u64());
+    assert_eq!(s["all_reached"], s["reached"].as_u64() == Some(10));
+    assert!(s["time_to_consensus"].is_f64() || s["time_to_consensus"].is_null());
+    assert!(s["min_obstacle_distance"].is_f64());
+    assert!(s["min_robot_distance"].is_f64());
+    assert!(s["collisions"]["robot_obstacle"].is_u64());
+    assert!(s["collisions"]["robot_robot"].is_u64());
+    assert!(s["trajectory_digest"].as_str().unwrap().len() > 8);
+    for k in ["p50", "p99", "max"] {
+        assert!(s["tick_latency_us"][k].is_number(), "tick_latency_us.{k}");
+    }
+    let robots = s["per_robot"].as_array().unwrap();
+    assert_eq!(robots.len(), 10);
+    for (i, r) in robots.iter().enumerate() {
+        assert_eq!(r["id"], i as u64);
+        for k in ["start", "final"] {
+            let p = r[k].as_array().unwrap();
+            assert_eq!(p.len(), 2);
+            assert!(p.iter().all(Value::is_f64));
+        }
+        assert!(r["distance_to_goal"].is_f64());
+        assert!(r["reached"].is_boolean());
+        assert!(r["path_length"].as_f64().unwrap() > 0.0);
+        let modes = r["mode_ticks"].as_object().unwrap();
+        for m in [
+            "go-to-goal",
+            "follow-wall",
+            "follow-wall-avoid-robot",
+            "avoid-robot",
+        ] {
+            assert!(modes[m].is_u64(), "mode {m}");
+        }
+        let total: u64 = modes.values().map(|v| v.as_u64().unwrap()).sum();
+        assert_eq!(total, 30_000, "every tick is in exactly one mode");
+        assert_eq!(r["missed_commands"], 0);
+    }
+    // Start positions are the paper's.
+    assert_eq!(robots[0]["start"], serde_json::json!([6.0, 34.0]));
+}
+
+#[test]
+fn overrides_apply() {
+    let dir = Scratch::new("overrides");
+    let summary = dir.path("s.json");
+    let sc = scenario_path("sec7-comparison");
+    let out = world_server(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--no-record",
+        "--quiet",
+        "--controller",
+        "nsb",
+        "--duration",
+        "2.5",
+        "--seed",
+        "5",
+        "--summary",
+        summary.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["controller"], "nsb");
+    assert_eq!(s["ticks"], 250);
+    assert_eq!(s["seed"], 5);
+}
+
+#[test]
+fn table_and_progress_are_shown_unless_quiet() {
+    let sc = scenario_path("fig4-nsb-single");
+    let out = world_server(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--no-record",
+        "--duration",
+        "1",
+    ]);
+    assert_eq!(out.status.code(), Some(0));
+    let table = String::from_utf8_lossy(&out.stdout);
+    for row in [
+        "robots reached",
+        "time to consensus",
+        "collisions",
+        "min distance",
+        "tick latency",
+    ] {
+        assert!(table.contains(row), "table lacks {row}:\n{table}");
+    }
+    let quiet = world_server(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--no-record",
+        "--duration",
+        "1",
+        "--quiet",
+    ]);
+    assert!(quiet.stdout.is_empty());
+}
+
+#[test]
+fn bad_scenario_exits_2_with_file_line_and_field() {
+    let dir = Scratch::new("bad");
+    let bad = dir.path("bad.toml");
+    let text = std::fs::read_to_string(scenario_path("fig4-nsb-single"))
+        .unwrap()
+        .replace("max_speed = 3.0", "max_speed = -3.0");
+    std::fs::write(&bad, text).unwrap();
+    let out = world_server(&[
+        "run",
+        bad.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--no-record",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr(&out);
+    assert!(
+        err.contains("bad.toml:") && err.contains("robots.max_speed"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn bad_flags_and_missing_files_exit_2() {
+    let sc = scenario_path("fig4-nsb-single");
+    let out = world_server(&["run", sc.to_str().unwrap(), "--controller", "pid"]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = world_server(&["run", "no/such/file.toml", "--agents", "in-process"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("cannot read"), "{}", stderr(&out));
+    let out = world_server(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--duration",
+        "-1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr(&out).contains("--duration"), "{}", stderr(&out));
+    let out = world_server(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--agents",
+        "in-process",
+        "--summary",
+        "no/such/dir/s.json",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn process_agents_not_built_yet_exit_1_clearly() {
+    let sc = scenario_path("fig4-nsb-single");
+    let out = world_server(&["run", sc.to_str().unwrap(), "--no-record"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("not built yet"), "{}", stderr(&out));
+}
+
+#[test]
+fn check_describes_a_valid_scenario() {
+    let out = world_server(&["check", scenario_path("sec7-comparison").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("robots        10") && text.contains("circle, circle, rectangle, polygon"),
+        "{text}"
+    );
+}

@@ -1,0 +1,81 @@
+//! Same scenario and seed, same trajectories; a different seed, a different placement.
+
+use rendezvous_tests::{load, run_in_process};
+use world_server::scenario::Overrides;
+
+#[test]
+fn same_scenario_and_seed_give_the_same_digest() {
+    for name in ["sec7-comparison", "fig7-modified-swarm"] {
+        let sc = load(
+            name,
+            &Overrides {
+                duration: Some(30.0),
+                ..Overrides::default()
+            },
+        );
+        let a = run_in_process(&sc);
+        let b = run_in_process(&load(
+            name,
+            &Overrides {
+                duration: Some(30.0),
+                ..Overrides::default()
+            },
+        ));
+        assert_eq!(a.trajectory_digest, b.trajectory_digest, "{name}");
+        assert_eq!(a.per_robot, b.per_robot, "{name}");
+    }
+}
+
+#[test]
+fn the_seed_drives_random_placement() {
+    let a = load(
+        "fig7-modified-swarm",
+        &Overrides {
+            seed: Some(1),
+            ..Overrides::default()
+        },
+    );
+    let b = load(
+        "fig7-modified-swarm",
+        &Overrides {
+            seed: Some(2),
+            ..Overrides::default()
+        },
+    );
+    assert_ne!(a.positions, b.positions);
+    assert_eq!(
+        a.positions,
+        load(
+            "fig7-modified-swarm",
+            &Overrides {
+                seed: Some(1),
+                ..Overrides::default()
+            }
+        )
+        .positions
+    );
+    // Placement never depends on anything but the seed: pin the first robot.
+    assert!(
+        a.positions
+            .iter()
+            .all(|p| (30.0..50.0).contains(&p.x) && (60.0..95.0).contains(&p.y))
+    );
+}
+
+#[test]
+fn digest_changes_with_the_controller() {
+    let ov = |c| Overrides {
+        controller: Some(c),
+        duration: Some(20.0),
+        ..Overrides::default()
+    };
+    let a = run_in_process(&load(
+        "sec7-comparison",
+        &ov(shared_types::ControllerKind::Nsb),
+    ));
+    let b = run_in_process(&load(
+        "sec7-comparison",
+        &ov(shared_types::ControllerKind::ModifiedNsb),
+    ));
+    assert_ne!(a.trajectory_digest, b.trajectory_digest);
+}

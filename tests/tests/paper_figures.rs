@@ -1,0 +1,148 @@
+//! Each shipped paper scenario: which controller brings every robot in, which leaves some
+//! stuck. Where our measurement disagrees with the paper (the circulation rule of Eq. 38
+//! deadlocks), the test pins what we measure and README says so.
+
+use rendezvous_tests::{load, run_in_process};
+use shared_types::{Circulation, ControllerKind};
+use world_server::scenario::Overrides;
+use world_server::summary::RunSummary;
+
+fn run(name: &str, controller: ControllerKind, circulation: Circulation) -> RunSummary {
+    let ov = Overrides {
+        controller: Some(controller),
+        circulation: Some(circulation),
+        ..Overrides::default()
+    };
+    run_in_process(&load(name, &ov))
+}
+
+fn assert_all_in_without_contact(s: &RunSummary) {
+    assert!(
+        s.all_reached,
+        "{} {} {}: only {} of {} reached",
+        s.scenario, s.controller, s.circulation, s.reached, s.robots
+    );
+    assert!(s.time_to_consensus.is_some());
+    assert_eq!(
+        s.collisions.robot_obstacle, 0,
+        "{} {}: obstacle contacts",
+        s.scenario, s.circulation
+    );
+    assert_eq!(
+        s.collisions.robot_robot, 0,
+        "{} {}: robot contacts",
+        s.scenario, s.circulation
+    );
+}
+
+use ControllerKind::{ModifiedNsb, Nsb};
+
+#[test]
+fn fig4_nsb_single_robot_is_stuck_at_the_pcc() {
+    let s = run("fig4-nsb-single", Nsb, Circulation::Paper);
+    let f = s.per_robot[0].final_position;
+    assert!(!s.all_reached);
+    assert!(
+        (f[0] - 40.0).abs() < 0.5 && (f[1] - 62.0).abs() < 0.5,
+        "{f:?}"
+    );
+}
+
+#[test]
+fn fig6_modified_single_robot_reaches_the_goal() {
+    let s = run("fig6-modified-single", ModifiedNsb, Circulation::Paper);
+    assert_all_in_without_contact(&s);
+    assert!(s.per_robot[0].mode_ticks["follow-wall"] > 0);
+}
+
+#[test]
+fn fig5_nsb_swarm_leaves_robots_stuck_and_collides() {
+    let s = run("fig5-nsb-swarm", Nsb, Circulation::Paper);
+    assert!(
+        s.reached < s.robots,
+        "NSB must leave some robots behind the square"
+    );
+    // The paper reports no collisions for NSB; we measure bodies overlapping (as the
+    // prototype did): pinned so a change in this finding is noticed.
+    assert!(s.collisions.robot_robot > 0);
+}
+
+#[test]
+fn fig7_modified_swarm_needs_a_shared_circulation() {
+    // The paper's rule deadlocks: robots on both sides of the goal line turn towards each other.
+    let paper = run("fig7-modified-swarm", ModifiedNsb, Circulation::Paper);
+    assert!(paper.reached <= 2, "paper rule: {} reached", paper.reached);
+    for rule in [Circulation::Clockwise, Circulation::CounterClockwise] {
+        assert_all_in_without_contact(&run("fig7-modified-swarm", ModifiedNsb, rule));
+    }
+}
+
+#[test]
+fn fig8_concave_obstacle() {
+    assert_eq!(
+        run("fig8-modified-concave", Nsb, Circulation::Paper).reached,
+        0,
+        "NSB stays in the cup"
+    );
+    assert_eq!(
+        run("fig8-modified-concave", ModifiedNsb, Circulation::Paper).reached,
+        0,
+        "paper rule deadlocks in the cup"
+    );
+    assert_all_in_without_contact(&run(
+        "fig8-modified-concave",
+        ModifiedNsb,
+        Circulation::Clockwise,
+    ));
+}
+
+#[test]
+fn sec7_comparison() {
+    let nsb = run("sec7-comparison", Nsb, Circulation::Paper);
+    assert!(
+        nsb.reached <= 6,
+        "NSB: {} reached; the paper reports 6 stuck",
+        nsb.reached
+    );
+    for rule in [Circulation::Paper, Circulation::Clockwise] {
+        assert_all_in_without_contact(&run("sec7-comparison", ModifiedNsb, rule));
+    }
+}
+
+#[test]
+fn the_paper_rule_deadlock_in_its_smallest_form() {
+    let paper = run(
+        "deadlock-paper-circulation",
+        ModifiedNsb,
+        Circulation::Paper,
+    );
+    assert_eq!(paper.reached, 0);
+    // Both are stuck on the top face, following the wall towards each other.
+    for r in &paper.per_robot {
+        assert!(
+            r.final_position[1] > 45.0 && r.final_position[1] < 48.0,
+            "{:?}",
+            r.final_position
+        );
+        assert!(r.mode_ticks["follow-wall-avoid-robot"] > 5_000);
+    }
+    assert_all_in_without_contact(&run(
+        "deadlock-paper-circulation",
+        ModifiedNsb,
+        Circulation::Clockwise,
+    ));
+}
+
+#[test]
+fn go_to_goal_collides_with_obstacles() {
+    let s = run(
+        "sec7-comparison",
+        ControllerKind::GoToGoal,
+        Circulation::Paper,
+    );
+    assert!(s.collisions.robot_obstacle > 0);
+    assert!(
+        s.min_obstacle_distance.unwrap() < 0.0,
+        "it drives straight through"
+    );
+}
