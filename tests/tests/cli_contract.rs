@@ -220,3 +220,36 @@ fn check_describes_a_valid_scenario() {
         "{text}"
     );
 }
+
+#[test]
+fn sigterm_stops_the_run_and_still_writes_the_summary() {
+    let dir = Scratch::new("sigterm");
+    let summary = dir.path("s.json");
+    let sc = scenario_path("sec7-comparison");
+    // Realtime pacing makes the run long enough (300 s) to be stopped mid-way.
+    let mut child = Command::new(bin("world-server"))
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--agents",
+            "in-process",
+            "--mode",
+            "realtime",
+            "--no-record",
+            "--quiet",
+            "--summary",
+            summary.to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(143));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], true);
+    assert!(s["ticks"].as_u64().unwrap() < 30_000);
+    assert_eq!(s["per_robot"].as_array().unwrap().len(), 10);
+}
