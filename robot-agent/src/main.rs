@@ -1,27 +1,64 @@
 //! `robot-agent`: one robot's controller as its own process.
 
 use clap::Parser;
+use robot_agent::runtime::{AgentExit, run_agent};
+use shared_types::services::RunId;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
-/// Runs one robot's controller as a separate process, talking to a world server over
-/// iceoryx2 shared memory.
+/// Runs one robot's controller as a separate process. It connects to a running world server
+/// over iceoryx2 shared memory, receives its configuration (goal, controller, gains) and,
+/// every tick, its own local sensing, and answers with a commanded velocity.
 ///
-/// The multi-process runtime is not built yet: use `world-server run --agents in-process`,
-/// which runs the same controllers (this crate's library) inside the server.
+/// `world-server run` starts one agent per robot by itself. To start one by hand (under a
+/// debugger, say), run the server with `--run-id ID --agents process` and a `--spawn-skip`
+/// list naming that robot, then start `robot-agent --run ID --id N` while the server waits
+/// for it to join. An agent exits 0 when the server stops it, 1 when the server goes away,
+/// and 2 when there is no such run or robot.
 #[derive(Parser, Debug)]
 #[command(name = "robot-agent", version)]
 struct Args {
-    /// Run id printed by the world server.
+    /// Run id of the world server to join (printed by `world-server run`, or set with its
+    /// `--run-id`).
     #[arg(long)]
-    run: Option<String>,
-    /// Robot id within that run.
+    run: String,
+    /// Robot id within that run (0-based).
     #[arg(long)]
-    id: Option<u32>,
+    id: u32,
+    /// How long to wait for the configuration from the server, in seconds.
+    #[arg(long, default_value_t = 10.0)]
+    join_timeout: f64,
 }
 
-fn main() {
-    let _args = Args::parse();
-    eprintln!(
-        "robot-agent: the multi-process runtime is not built yet; run `world-server run --agents in-process`"
-    );
-    std::process::exit(1);
+fn main() -> ExitCode {
+    let args = Args::parse();
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let run = match RunId::parse(&args.run) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("robot-agent: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
+    }
+    let timeout = Duration::from_secs_f64(args.join_timeout.clamp(0.0, 3600.0));
+    match run_agent(&run, args.id, timeout, &stop) {
+        Ok(AgentExit::Stopped) | Ok(AgentExit::Interrupted) => ExitCode::SUCCESS,
+        Ok(AgentExit::ServerGone) => {
+            eprintln!(
+                "robot-agent {}: the world server of run {run} is gone; exiting",
+                args.id
+            );
+            ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("robot-agent {}: {e}", args.id);
+            ExitCode::from(e.exit_code() as u8)
+        }
+    }
 }

@@ -1,8 +1,10 @@
 use crate::{Mode, Point2};
+use iceoryx2::prelude::ZeroCopySend;
 
 /// What an agent sends back for one tick: its commanded velocity and the mode it chose.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("rendezvous::Command")]
 pub struct Command {
     pub robot_id: u32,
     /// `Mode as u32`; an unknown value makes the command invalid.

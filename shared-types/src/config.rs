@@ -1,8 +1,10 @@
 use crate::Point2;
+use iceoryx2::prelude::ZeroCopySend;
 
 /// Which control law an agent runs.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
+#[type_name("rendezvous::ControllerKind")]
 pub enum ControllerKind {
     GoToGoal = 0,
     /// Antonelli's hierarchical null-space-based control.
@@ -33,8 +35,9 @@ impl ControllerKind {
 }
 
 /// The follow-wall direction rule of `modified-nsb`.
-#[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, ZeroCopySend)]
+#[type_name("rendezvous::Circulation")]
 pub enum Circulation {
     /// The paper's inner-product test (Eq. 38), chosen per robot on entering follow-wall.
     #[default]
@@ -65,7 +68,8 @@ impl Circulation {
 
 /// Gains and limits of the control law, as in the scenario's `[controller]` and `[robots]`.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("rendezvous::ControllerParams")]
 pub struct ControllerParams {
     pub kind: ControllerKind,
     pub circulation: Circulation,
@@ -96,7 +100,8 @@ impl Default for ControllerParams {
 
 /// What an agent is told once, at start: who it is, where to go and how to steer.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("rendezvous::AgentConfig")]
 pub struct AgentConfig {
     pub robot_id: u32,
     pub _reserved: u32,

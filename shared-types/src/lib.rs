@@ -10,6 +10,7 @@ mod config;
 mod mode;
 mod point;
 mod sensing;
+pub mod services;
 
 pub use command::Command;
 pub use config::{AgentConfig, Circulation, ControllerKind, ControllerParams};

@@ -1,6 +1,11 @@
 /// A point or vector in the plane, in the paper's grid units.
+use iceoryx2::prelude::ZeroCopySend;
+
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize, ZeroCopySend,
+)]
+#[type_name("rendezvous::Point2")]
 pub struct Point2 {
     pub x: f64,
     pub y: f64,

@@ -27,6 +27,7 @@ pub fn run_in_process(scenario: &Scenario) -> RunSummary {
     let opts = RunOptions {
         agents: AgentsMode::InProcess,
         timing: Timing::Lockstep,
+        process: None,
         stop: None,
     };
     run(scenario, &opts, &mut Silent).expect("in-process runs cannot fail")
@@ -46,18 +47,14 @@ pub fn bin(name: &str) -> PathBuf {
     p
 }
 
-/// A fresh scratch directory under the target dir, removed by the caller's [`Scratch`] drop.
+/// A fresh scratch directory in the temp dir (short paths: iceoryx2 puts unix sockets in
+/// run directories), removed on drop.
 pub struct Scratch(pub PathBuf);
 
 impl Scratch {
     pub fn new(tag: &str) -> Self {
-        let exe = std::env::current_exe().expect("test executable path");
-        let base = exe
-            .parent()
-            .and_then(Path::parent)
-            .expect("target dir")
-            .join("test-scratch");
-        let dir = base.join(format!("{tag}-{}-{}", std::process::id(), unique()));
+        let dir =
+            std::env::temp_dir().join(format!("rdvt-{tag}-{}-{}", std::process::id(), unique()));
         std::fs::create_dir_all(&dir).expect("scratch dir");
         Self(dir)
     }
@@ -77,4 +74,62 @@ fn unique() -> u64 {
     use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
     N.fetch_add(1, Ordering::Relaxed)
+}
+
+/// Processes whose parent is `pid` and whose command name is `comm` (zombies excluded).
+pub fn children_named(pid: u32, comm: &str) -> Vec<u32> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let Some(child) = e.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else {
+            continue;
+        };
+        if let Some((name, state, ppid)) = proc_stat(child)
+            && ppid == pid
+            && name == comm
+            && state != 'Z'
+        {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// `(comm, state, ppid)` of a process, from `/proc/<pid>/stat`.
+pub fn proc_stat(pid: u32) -> Option<(String, char, u32)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let open = stat.find('(')?;
+    let close = stat.rfind(')')?;
+    let name = stat[open + 1..close].to_string();
+    let mut rest = stat[close + 2..].split(' ');
+    let state = rest.next()?.chars().next()?;
+    let ppid = rest.next()?.parse().ok()?;
+    Some((name, state, ppid))
+}
+
+/// Whether a process exists and is not a zombie.
+pub fn running(pid: u32) -> bool {
+    proc_stat(pid).is_some_and(|(_, s, _)| s != 'Z')
+}
+
+pub fn kill(pid: u32, signal: &str) {
+    let _ = std::process::Command::new("kill")
+        .args([&format!("-{signal}"), &pid.to_string()])
+        .status();
+}
+
+/// Polls `cond` every 10 ms until it holds or `timeout` passes; returns whether it held.
+pub fn wait_until(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = std::time::Instant::now() + timeout;
+    loop {
+        if cond() {
+            return true;
+        }
+        if std::time::Instant::now() > end {
+            return false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
 }

@@ -42,6 +42,7 @@ fn nan_and_infinite_commands_are_refused_and_counted() {
     let opts = RunOptions {
         agents: AgentsMode::InProcess,
         timing: Timing::Lockstep,
+        process: None,
         stop: None,
     };
     for bad in [Point2::new(f64::NAN, 0.0), Point2::new(0.0, f64::INFINITY)] {

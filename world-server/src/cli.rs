@@ -2,10 +2,14 @@
 
 use crate::report::{Progress, table};
 use crate::run::{self as runner, AgentsMode, Observer, RunOptions, Silent, Timing};
+use crate::runs;
 use crate::scenario::{Overrides, Scenario, ScenarioError};
+use crate::transport::ProcessOptions;
+use shared_types::services::{self, RunId};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Duration;
 
 /// A failure with the exit code it maps to.
 #[derive(Debug, thiserror::Error)]
@@ -35,8 +39,26 @@ pub enum Record {
     To(Option<PathBuf>),
 }
 
+/// How to start agent processes (`--agents process`).
+#[derive(Debug, Clone, Default)]
+pub struct ProcessRequest {
+    /// `None`: `robot-agent` next to this executable.
+    pub agent_bin: Option<PathBuf>,
+    pub tick_timeout: Duration,
+    /// `None`: 10 s plus 50 ms per agent.
+    pub join_timeout: Option<Duration>,
+    pub restart: bool,
+    /// `None`: a fresh id.
+    pub run_id: Option<String>,
+    pub spawn_skip: Vec<u32>,
+}
+
+/// The most agent processes one run may start.
+pub const MAX_PROCESS_AGENTS: usize = 1024;
+
 pub struct RunRequest {
     pub scenario: PathBuf,
+    pub process: ProcessRequest,
     pub overrides: Overrides,
     pub agents: AgentsMode,
     pub timing: Timing,
@@ -77,9 +99,18 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
         }
         Record::To(_) => {}
     }
+    let process = match req.agents {
+        AgentsMode::Process => Some(process_options(
+            &req.process,
+            scenario.robot_count(),
+            req.quiet,
+        )?),
+        AgentsMode::InProcess => None,
+    };
     let opts = RunOptions {
         agents: req.agents,
         timing: req.timing,
+        process,
         stop: Some(stop),
     };
     let summary = if req.quiet {
@@ -104,6 +135,86 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
         0 => 0,
         sig => 128 + sig as u8,
     })
+}
+
+fn process_options(p: &ProcessRequest, n: usize, quiet: bool) -> Result<ProcessOptions, CliError> {
+    if n > MAX_PROCESS_AGENTS {
+        return Err(CliError::BadInput(format!(
+            "{n} robots is more than one run may start as processes ({MAX_PROCESS_AGENTS}); use --agents in-process"
+        )));
+    }
+    if let Some(&bad) = p.spawn_skip.iter().find(|&&i| i as usize >= n) {
+        return Err(CliError::BadInput(format!(
+            "--spawn-skip names robot {bad}, but the scenario has {n} robots"
+        )));
+    }
+    let run = match &p.run_id {
+        Some(id) => {
+            let run = RunId::parse(id).map_err(CliError::BadInput)?;
+            if let Some(pid) = services::live_server_pid(&run) {
+                return Err(CliError::BadInput(format!(
+                    "run id {run} is in use by world server {pid}"
+                )));
+            }
+            run
+        }
+        None => RunId::fresh(),
+    };
+    let swept = runs::sweep_stale();
+    if !swept.runs.is_empty() && !quiet {
+        eprintln!(
+            "note: removed {} stale run(s) left by crashed servers ({} shared-memory files)",
+            swept.runs.len(),
+            swept.shm_files
+        );
+    }
+    let agent_bin = match &p.agent_bin {
+        Some(b) => b.clone(),
+        None => std::env::current_exe()
+            .ok()
+            .and_then(|e| e.parent().map(|d| d.join("robot-agent")))
+            .ok_or_else(|| {
+                CliError::Failed(
+                    "cannot locate this executable to find robot-agent; pass --agent-bin".into(),
+                )
+            })?,
+    };
+    if !agent_bin.is_file() {
+        return Err(CliError::Failed(format!(
+            "agent executable {} not found; build it (cargo build -p robot-agent) or pass --agent-bin",
+            agent_bin.display()
+        )));
+    }
+    if !quiet {
+        eprintln!("run {run}: starting {n} robot-agent processes");
+    }
+    Ok(ProcessOptions {
+        run,
+        agent_bin,
+        tick_timeout: p.tick_timeout,
+        join_timeout: p
+            .join_timeout
+            .unwrap_or(Duration::from_secs(10) + Duration::from_millis(50) * n as u32),
+        restart: p.restart,
+        lockstep: true,
+        spawn_skip: p.spawn_skip.clone(),
+    })
+}
+
+/// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder.
+pub fn clean() -> Result<u8, CliError> {
+    let swept = runs::sweep_stale();
+    if swept.runs.is_empty() {
+        println!("nothing to clean in {}", services::runs_dir().display());
+    } else {
+        println!(
+            "removed {} stale run(s) ({} shared-memory files): {}",
+            swept.runs.len(),
+            swept.shm_files,
+            swept.runs.join(", ")
+        );
+    }
+    Ok(0)
 }
 
 /// Fails early, before a long run, when the summary could not be written.

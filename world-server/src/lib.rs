@@ -14,6 +14,7 @@ pub mod metrics;
 pub mod report;
 pub mod rng;
 pub mod run;
+pub mod runs;
 pub mod scenario;
 pub mod sensing;
 pub mod summary;

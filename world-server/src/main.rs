@@ -24,6 +24,9 @@ enum Command {
     /// Exit codes: 0 the run finished (whatever the robots did), 2 bad input, 1 the run could
     /// not be carried out, 130/143 stopped by SIGINT/SIGTERM (summary still written).
     Run(RunArgs),
+    /// Remove the shared memory and run folders that crashed runs left behind (runs of live
+    /// servers are left alone).
+    Clean,
     /// Validate a scenario and print what it contains, without running it.
     Check {
         /// Scenario file (TOML, format v1).
@@ -66,6 +69,28 @@ struct RunArgs {
     /// No progress bar and no table.
     #[arg(long)]
     quiet: bool,
+    /// Process agents: the robot-agent executable [default: next to world-server].
+    #[arg(long)]
+    agent_bin: Option<PathBuf>,
+    /// Process agents, lockstep: how long a tick waits for commands before the missing ones
+    /// count as missed (the robot holds still) and dead agents are looked for.
+    #[arg(long, default_value_t = 1000)]
+    tick_timeout_ms: u64,
+    /// Process agents: how long all agents may take to start and join [default: 10 s + 50 ms
+    /// per agent].
+    #[arg(long)]
+    join_timeout_s: Option<f64>,
+    /// Process agents: start a new agent for a robot whose agent process died.
+    #[arg(long)]
+    restart_agents: bool,
+    /// Process agents: the iceoryx2 run id [default: a fresh one]. Agents started by hand
+    /// join with `robot-agent --run ID --id N`.
+    #[arg(long)]
+    run_id: Option<String>,
+    /// Process agents: robots whose agents the server does not start; it waits (up to the
+    /// join timeout) for agents started by hand.
+    #[arg(long, value_delimiter = ',')]
+    spawn_skip: Vec<u32>,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
@@ -96,13 +121,26 @@ enum ModeArg {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let result = match args.command {
         Command::Check { scenario } => cli::check(&scenario),
+        Command::Clean => cli::clean(),
         Command::Run(a) => {
             let stop = Arc::new(AtomicBool::new(false));
             let signal = cli::install_stop_handler(&stop);
             let req = cli::RunRequest {
                 scenario: a.scenario,
+                process: cli::ProcessRequest {
+                    agent_bin: a.agent_bin,
+                    tick_timeout: std::time::Duration::from_millis(a.tick_timeout_ms.max(1)),
+                    join_timeout: a
+                        .join_timeout_s
+                        .filter(|s| s.is_finite() && *s > 0.0)
+                        .map(std::time::Duration::from_secs_f64),
+                    restart: a.restart_agents,
+                    run_id: a.run_id,
+                    spawn_skip: a.spawn_skip,
+                },
                 overrides: world_server::scenario::Overrides {
                     controller: a.controller.map(|c| match c {
                         ControllerArg::GoToGoal => ControllerKind::GoToGoal,

@@ -6,8 +6,10 @@ use crate::metrics::Metrics;
 use crate::scenario::Scenario;
 use crate::sensing::{Frame, Sensor};
 use crate::summary::{self, Collisions, RobotSummary, RunSummary};
-use crate::transport::{AgentLink, InProcess};
-use crate::world::{WorldState, validate_command};
+use crate::transport::{
+    AgentLink, InProcess, LinkEvent, LinkEventKind, ProcessAgents, ProcessOptions,
+};
+use crate::world::{Applied, WorldState, validate_command};
 use shared_types::{Command, Point2, Sensing};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -65,6 +67,8 @@ impl Observer for Silent {}
 pub struct RunOptions<'a> {
     pub agents: AgentsMode,
     pub timing: Timing,
+    /// How to start process agents (`agents == Process`).
+    pub process: Option<ProcessOptions>,
     /// Set from a signal handler: the run stops after the current tick and is summarised.
     pub stop: Option<&'a AtomicBool>,
 }
@@ -80,9 +84,16 @@ pub fn run(
             let mut link = InProcess::new(&scenario.agent_configs());
             run_with_link(scenario, &mut link, opts, observer)
         }
-        AgentsMode::Process => Err(RunError(
-            "agents as separate processes (`--agents process`, the default) are not built yet; use `--agents in-process`".into(),
-        )),
+        AgentsMode::Process => {
+            let mut po = opts
+                .process
+                .clone()
+                .ok_or_else(|| RunError("process agents need process options".into()))?;
+            po.lockstep = opts.timing == Timing::Lockstep;
+            let mut link = ProcessAgents::start(&scenario.agent_configs(), po)
+                .map_err(|e| RunError(format!("the agents could not be started: {e}")))?;
+            run_with_link(scenario, &mut link, opts, observer)
+        }
     }
 }
 
@@ -116,6 +127,13 @@ pub fn run_with_link(
     let mut velocities = vec![Point2::ZERO; n];
     let mut latency_us: Vec<f64> = Vec::with_capacity(ticks.min(10_000_000) as usize);
     let exact_pairs = n <= 512;
+    let realtime = opts.timing == Timing::Realtime;
+    // When each tick's sensing went out, for the staleness of realtime commands.
+    let mut sent_at = vec![Instant::now(); STALENESS_RING];
+    let mut staleness = Staleness::new(n, if realtime { ticks as usize } else { 0 });
+    let mut events: Vec<LinkEvent> = Vec::new();
+    let mut downs = vec![0u64; n];
+    let mut ups = vec![0u64; n];
     let mut overruns = 0u64;
     let mut interrupted = false;
 
@@ -138,13 +156,32 @@ pub fn run_with_link(
             break;
         }
 
+        sent_at[(tick % STALENESS_RING as u64) as usize] = tick_start;
         link.exchange(&sensing, &mut commands)
             .map_err(|e| RunError(format!("tick {tick}: {e}")))?;
+        let applied_at = Instant::now();
         for (i, (c, v)) in commands.iter_mut().zip(velocities.iter_mut()).enumerate() {
-            let (vel, applied) = validate_command(i as u32, tick, c.as_ref());
+            let (vel, applied) = validate_command(i as u32, tick, c.as_ref(), realtime);
+            if realtime && let (Some(c), Applied::Ok(_)) = (c.as_ref(), applied) {
+                let age = tick - c.tick;
+                let us = if (age as usize) < STALENESS_RING {
+                    let sent = sent_at[(c.tick % STALENESS_RING as u64) as usize];
+                    applied_at.duration_since(sent).as_secs_f64() * 1e6
+                } else {
+                    age as f64 * dt * 1e6
+                };
+                staleness.record(i, age, us);
+            }
             *v = vel;
             metrics.command(i, applied);
             *c = None;
+        }
+        link.take_events(&mut events);
+        for e in events.drain(..) {
+            match e.kind {
+                LinkEventKind::Down => downs[e.robot as usize] += 1,
+                LinkEventKind::Up => ups[e.robot as usize] += 1,
+            }
         }
         world.step(&velocities, dt, scenario.robot.max_speed);
         tick += 1;
@@ -181,6 +218,9 @@ pub fn run_with_link(
                     .collect(),
                 missed_commands: metrics.missed[i],
                 refused_commands: metrics.refused[i],
+                agent_down: downs[i],
+                agent_restarts: ups[i],
+                staleness: realtime.then(|| staleness.robot(i)),
             }
         })
         .collect();
@@ -216,8 +256,64 @@ pub fn run_with_link(
         missed_commands: metrics.missed.iter().sum(),
         refused_commands: metrics.refused.iter().sum(),
         overrun_ticks: overruns,
+        overrun_share: if tick > 0 {
+            overruns as f64 / tick as f64
+        } else {
+            0.0
+        },
+        staleness: realtime.then(|| staleness.overall()),
+        run_id: opts
+            .process
+            .as_ref()
+            .filter(|_| opts.agents == AgentsMode::Process)
+            .map(|p| p.run.to_string()),
         interrupted,
     })
+}
+
+/// Ticks of sensing send times kept for staleness.
+const STALENESS_RING: usize = 4096;
+
+/// Realtime: how old each applied command was, per robot.
+struct Staleness {
+    ticks: Vec<Vec<u32>>,
+    us: Vec<Vec<f32>>,
+}
+
+impl Staleness {
+    fn new(n: usize, capacity: usize) -> Self {
+        let cap = capacity.min(1 << 20);
+        Self {
+            ticks: (0..n).map(|_| Vec::with_capacity(cap)).collect(),
+            us: (0..n).map(|_| Vec::with_capacity(cap)).collect(),
+        }
+    }
+
+    fn record(&mut self, i: usize, ticks: u64, us: f64) {
+        self.ticks[i].push(ticks.min(u32::MAX as u64) as u32);
+        self.us[i].push(us as f32);
+    }
+
+    fn summarise<'a>(
+        ticks: impl Iterator<Item = &'a u32>,
+        us: impl Iterator<Item = &'a f32>,
+    ) -> summary::StalenessSummary {
+        let mut t: Vec<f64> = ticks.map(|&v| v as f64).collect();
+        let mut u: Vec<f64> = us.map(|&v| v as f64).collect();
+        summary::StalenessSummary {
+            samples: t.len() as u64,
+            ticks: summary::latency(&mut t),
+            us: summary::latency(&mut u),
+        }
+    }
+
+    fn robot(&self, i: usize) -> summary::StalenessSummary {
+        Self::summarise(self.ticks[i].iter(), self.us[i].iter())
+    }
+
+    fn overall(&self) -> summary::StalenessSummary {
+        Self::summarise(self.ticks.iter().flatten(), self.us.iter().flatten())
+    }
 }
 
 /// The modes a summary's robots spent most ticks in, for the table.

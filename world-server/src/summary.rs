@@ -33,6 +33,22 @@ pub struct RobotSummary {
     pub missed_commands: u64,
     /// Of the missed commands, those that arrived but were refused (NaN, infinite, malformed).
     pub refused_commands: u64,
+    /// Times this robot's agent process went down.
+    pub agent_down: u64,
+    /// Times a restarted agent joined for this robot.
+    pub agent_restarts: u64,
+    /// Realtime only: how old applied commands were.
+    pub staleness: Option<StalenessSummary>,
+}
+
+/// Realtime: the age of applied commands, from the sensing an agent acted on to the tick
+/// that applied its command.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct StalenessSummary {
+    /// Applied commands measured.
+    pub samples: u64,
+    pub ticks: Latency,
+    pub us: Latency,
 }
 
 /// Required fields first, in the contract's order; additions after them.
@@ -68,6 +84,11 @@ pub struct RunSummary {
     pub refused_commands: u64,
     /// Realtime mode: ticks whose work took longer than `dt`.
     pub overrun_ticks: u64,
+    pub overrun_share: f64,
+    /// Realtime mode: staleness of applied commands over all robots.
+    pub staleness: Option<StalenessSummary>,
+    /// The iceoryx2 run id (process agents only).
+    pub run_id: Option<String>,
     /// The run was stopped (Ctrl-C, SIGTERM) before its duration.
     pub interrupted: bool,
 }

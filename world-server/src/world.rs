@@ -15,10 +15,19 @@ pub enum Applied {
 }
 
 /// Checks one robot's command for `tick`. Returns the velocity to apply and what happened.
-pub fn validate_command(robot: u32, tick: u64, cmd: Option<&Command>) -> (Point2, Applied) {
+/// Lockstep needs the command for this very tick; realtime (`accept_stale`) takes the newest
+/// command answering any earlier tick.
+pub fn validate_command(
+    robot: u32,
+    tick: u64,
+    cmd: Option<&Command>,
+    accept_stale: bool,
+) -> (Point2, Applied) {
     match cmd {
         None => (Point2::ZERO, Applied::Missed),
-        Some(c) if c.tick != tick => (Point2::ZERO, Applied::Missed),
+        Some(c) if c.tick > tick || (c.tick != tick && !accept_stale) => {
+            (Point2::ZERO, Applied::Missed)
+        }
         Some(c) if c.robot_id != robot => (Point2::ZERO, Applied::Refused),
         Some(c) => match c.validated_mode() {
             Some(mode) => (c.velocity, Applied::Ok(mode)),
@@ -92,7 +101,7 @@ mod tests {
     fn bad_commands_hold_the_robot_still() {
         let ok = Command::new(2, 5, Point2::new(1.0, 0.0), Mode::GoToGoal);
         assert_eq!(
-            validate_command(2, 5, Some(&ok)),
+            validate_command(2, 5, Some(&ok), false),
             (Point2::new(1.0, 0.0), Applied::Ok(Mode::GoToGoal))
         );
         let nan = Command {
@@ -100,18 +109,34 @@ mod tests {
             ..ok
         };
         assert_eq!(
-            validate_command(2, 5, Some(&nan)),
+            validate_command(2, 5, Some(&nan), false),
             (Point2::ZERO, Applied::Refused)
         );
         let inf = Command {
             velocity: Point2::new(0.0, f64::INFINITY),
             ..ok
         };
-        assert_eq!(validate_command(2, 5, Some(&inf)).1, Applied::Refused);
+        assert_eq!(
+            validate_command(2, 5, Some(&inf), false).1,
+            Applied::Refused
+        );
         let bad_mode = Command { mode: 99, ..ok };
-        assert_eq!(validate_command(2, 5, Some(&bad_mode)).1, Applied::Refused);
-        assert_eq!(validate_command(3, 5, Some(&ok)).1, Applied::Refused);
-        assert_eq!(validate_command(2, 6, Some(&ok)).1, Applied::Missed);
-        assert_eq!(validate_command(2, 5, None).1, Applied::Missed);
+        assert_eq!(
+            validate_command(2, 5, Some(&bad_mode), false).1,
+            Applied::Refused
+        );
+        assert_eq!(validate_command(3, 5, Some(&ok), false).1, Applied::Refused);
+        assert_eq!(validate_command(2, 6, Some(&ok), false).1, Applied::Missed);
+        assert_eq!(validate_command(2, 5, None, false).1, Applied::Missed);
+        assert_eq!(
+            validate_command(2, 7, Some(&ok), true).1,
+            Applied::Ok(Mode::GoToGoal),
+            "realtime takes stale commands"
+        );
+        assert_eq!(
+            validate_command(2, 4, Some(&ok), true).1,
+            Applied::Missed,
+            "never a command from the future"
+        );
     }
 }

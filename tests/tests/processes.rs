@@ -1,0 +1,484 @@
+//! The multi-process runtime: a world server and one robot-agent process per robot over
+//! iceoryx2. Every test uses its own runs folder and run ids, so tests run in parallel, and
+//! checks that nothing of its runs is left behind.
+
+use rendezvous_tests::{
+    Scratch, bin, children_named, kill, load, run_in_process, running, scenario_path, wait_until,
+};
+use serde_json::Value;
+use shared_types::ControllerKind;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
+use world_server::scenario::Overrides;
+
+/// A server run in its own runs folder.
+struct Server {
+    runs: Scratch,
+}
+
+impl Server {
+    fn new(tag: &str) -> Self {
+        Self {
+            runs: Scratch::new(tag),
+        }
+    }
+
+    fn command(&self, args: &[&str]) -> Command {
+        let mut c = Command::new(bin("world-server"));
+        c.args(args)
+            .env(shared_types::services::RUNS_DIR_ENV, self.runs_dir());
+        c
+    }
+
+    /// The runs folder; outputs go beside it, in the scratch root.
+    fn runs_dir(&self) -> PathBuf {
+        self.runs.0.join("runs")
+    }
+
+    fn run(&self, args: &[&str]) -> Output {
+        self.command(args).output().expect("world-server starts")
+    }
+
+    fn spawn(&self, args: &[&str]) -> Child {
+        self.command(args)
+            .stdout(Stdio::null())
+            .spawn()
+            .expect("world-server starts")
+    }
+
+    /// Nothing of any run is left: no run folder, no shared memory with the run's prefix.
+    fn assert_clean(&self, run_ids: &[&str]) {
+        let left: Vec<PathBuf> = std::fs::read_dir(self.runs_dir())
+            .map(|d| d.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        assert!(left.is_empty(), "run folders left: {left:?}");
+        for id in run_ids {
+            let prefix = format!("rdv_{}_", id.replace('-', "_"));
+            let shm: Vec<String> = std::fs::read_dir("/dev/shm")
+                .unwrap()
+                .flatten()
+                .filter_map(|e| e.file_name().to_str().map(str::to_string))
+                .filter(|f| f.starts_with(&prefix))
+                .collect();
+            assert!(shm.is_empty(), "shared memory left for run {id}: {shm:?}");
+            let root = Path::new("/tmp/rdv").join(id);
+            assert!(!root.exists(), "iceoryx2 root {} left", root.display());
+        }
+    }
+}
+
+fn summary(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("summary written"))
+        .expect("summary is JSON")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn processes_give_the_in_process_digest_with_one_agent_per_robot() {
+    let srv = Server::new("digest");
+    let sc = scenario_path("sec7-comparison");
+    for (controller, kind) in [
+        ("nsb", ControllerKind::Nsb),
+        ("modified-nsb", ControllerKind::ModifiedNsb),
+    ] {
+        let out = srv.runs.path(&format!("{controller}.json"));
+        let run_id = format!("digest-{controller}");
+        let mut child = srv.spawn(&[
+            "run",
+            s(&sc),
+            "--controller",
+            controller,
+            "--duration",
+            "25",
+            "--no-record",
+            "--quiet",
+            "--run-id",
+            &run_id,
+            "--summary",
+            s(&out),
+        ]);
+        // While it runs, the server has exactly N robot-agent children.
+        let pid = child.id();
+        let mut most = 0;
+        let saw_all = wait_until(Duration::from_secs(30), || {
+            most = most.max(children_named(pid, "robot-agent").len());
+            most == 10 || child.try_wait().ok().flatten().is_some()
+        });
+        assert!(saw_all && most == 10, "saw at most {most} agent processes");
+        assert!(child.wait().unwrap().success());
+        let p = summary(&out);
+        assert_eq!(p["agents"], "process");
+        assert_eq!(p["run_id"], run_id.as_str());
+        let solo = run_in_process(&load(
+            "sec7-comparison",
+            &Overrides {
+                controller: Some(kind),
+                duration: Some(25.0),
+                ..Overrides::default()
+            },
+        ));
+        assert_eq!(
+            p["trajectory_digest"],
+            solo.trajectory_digest.as_str(),
+            "{controller}: processes and in-process differ"
+        );
+        assert_eq!(p["missed_commands"], 0);
+        srv.assert_clean(&[&run_id]);
+    }
+}
+
+/// Starts a long lockstep run and SIGKILLs agent `victim` once the run is going.
+fn kill_one_agent(srv: &Server, out: &Path, run_id: &str, extra: &[&str]) -> Value {
+    let sc = scenario_path("sec7-comparison");
+    let mut args = vec![
+        "run",
+        s(&sc),
+        "--duration",
+        "200",
+        "--no-record",
+        "--quiet",
+        "--tick-timeout-ms",
+        "300",
+        "--run-id",
+        run_id,
+        "--summary",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    let mut child = srv.spawn(&args);
+    let pid = child.id();
+    assert!(
+        wait_until(Duration::from_secs(30), || children_named(
+            pid,
+            "robot-agent"
+        )
+        .len()
+            == 10),
+        "agents did not start"
+    );
+    std::thread::sleep(Duration::from_millis(300));
+    // Robot 3's agent: its command line names `--id 3`.
+    let victim = children_named(pid, "robot-agent")
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                c.split('\0')
+                    .collect::<Vec<_>>()
+                    .windows(2)
+                    .any(|w| w == ["--id", "3"])
+            })
+        })
+        .expect("agent 3 runs");
+    kill(victim, "KILL");
+    let status = child.wait().unwrap();
+    assert!(status.success(), "the run completes: {status}");
+    summary(out)
+}
+
+#[test]
+fn a_killed_agent_costs_only_its_robot() {
+    let srv = Server::new("kill-agent");
+    let out = srv.runs.path("s.json");
+    let sm = kill_one_agent(&srv, &out, "kill-agent", &[]);
+    let robots = sm["per_robot"].as_array().unwrap();
+    let r3 = &robots[3];
+    assert_eq!(r3["agent_down"], 1);
+    assert!(r3["missed_commands"].as_u64().unwrap() > 0);
+    for (i, r) in robots.iter().enumerate().filter(|(i, _)| *i != 3) {
+        assert_eq!(r["missed_commands"], 0, "robot {i} missed commands");
+        assert_eq!(r["agent_down"], 0);
+        assert!(
+            r["path_length"].as_f64().unwrap() > 10.0,
+            "robot {i} kept moving"
+        );
+    }
+    assert_eq!(sm["collisions"]["robot_obstacle"], 0);
+    srv.assert_clean(&["kill-agent"]);
+}
+
+#[test]
+fn a_restarted_agent_moves_its_robot_again() {
+    let srv = Server::new("restart");
+    let out = srv.runs.path("s.json");
+    let sm = kill_one_agent(&srv, &out, "restart-agent", &["--restart-agents"]);
+    let r3 = &sm["per_robot"][3];
+    assert_eq!(r3["agent_down"], 1);
+    assert_eq!(r3["agent_restarts"], 1);
+    // The tick that found it dead is missed; the new agent joins before the next one.
+    assert!(
+        r3["missed_commands"].as_u64().unwrap() <= 2,
+        "{}",
+        r3["missed_commands"]
+    );
+    assert_eq!(r3["reached"], true, "robot 3 kept going after the restart");
+    srv.assert_clean(&["restart-agent"]);
+}
+
+#[test]
+fn a_killed_server_takes_its_agents_and_the_next_run_starts_clean() {
+    let srv = Server::new("kill-server");
+    let sc = scenario_path("sec7-comparison");
+    let mut child = srv.spawn(&[
+        "run",
+        s(&sc),
+        "--mode",
+        "realtime",
+        "--duration",
+        "300",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        "killed",
+    ]);
+    let pid = child.id();
+    assert!(wait_until(Duration::from_secs(30), || children_named(
+        pid,
+        "robot-agent"
+    )
+    .len()
+        == 10));
+    std::thread::sleep(Duration::from_millis(200));
+    let agents = children_named(pid, "robot-agent");
+    kill(pid, "KILL");
+    let _ = child.wait();
+    // Orphans are reparented; "gone" means exited (not merely a zombie awaiting its reaper).
+    assert!(
+        wait_until(Duration::from_millis(1000), || agents
+            .iter()
+            .all(|&a| !running(a))),
+        "agents outlived the server by more than 1 s"
+    );
+    assert!(
+        srv.runs_dir().join("killed").exists(),
+        "the crash left its run behind (to be cleaned)"
+    );
+
+    let out = srv.runs.path("next.json");
+    let next = srv.run(&[
+        "run",
+        s(&sc),
+        "--duration",
+        "2",
+        "--no-record",
+        "--run-id",
+        "next",
+        "--summary",
+        s(&out),
+    ]);
+    assert!(
+        next.status.success(),
+        "{}",
+        String::from_utf8_lossy(&next.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&next.stderr).contains("stale run"),
+        "the next start cleans up"
+    );
+    srv.assert_clean(&["killed", "next"]);
+}
+
+#[test]
+fn clean_removes_what_a_crash_left() {
+    let srv = Server::new("clean");
+    let sc = scenario_path("fig4-nsb-single");
+    let mut child = srv.spawn(&[
+        "run",
+        s(&sc),
+        "--mode",
+        "realtime",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        "crashed",
+    ]);
+    let pid = child.id();
+    assert!(wait_until(Duration::from_secs(30), || children_named(
+        pid,
+        "robot-agent"
+    )
+    .len()
+        == 1));
+    kill(pid, "KILL");
+    let _ = child.wait();
+    let prefix = "rdv_crashed_";
+    let has_shm = || {
+        std::fs::read_dir("/dev/shm").unwrap().flatten().any(|e| {
+            e.file_name()
+                .to_str()
+                .is_some_and(|f| f.starts_with(prefix))
+        })
+    };
+    assert!(has_shm());
+    wait_until(Duration::from_secs(2), || {
+        children_named(pid, "robot-agent").is_empty()
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    let out = srv.run(&["clean"]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("crashed"));
+    srv.assert_clean(&["crashed"]);
+}
+
+#[test]
+fn two_runs_at_once_do_not_see_each_other() {
+    let srv = Server::new("parallel");
+    let (a_out, b_out) = (srv.runs.path("a.json"), srv.runs.path("b.json"));
+    let (a_sc, b_sc) = (
+        scenario_path("sec7-comparison"),
+        scenario_path("fig7-modified-swarm"),
+    );
+    let mut a = srv.spawn(&[
+        "run",
+        s(&a_sc),
+        "--duration",
+        "15",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        "par-a",
+        "--summary",
+        s(&a_out),
+    ]);
+    let mut b = srv.spawn(&[
+        "run",
+        s(&b_sc),
+        "--duration",
+        "15",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        "par-b",
+        "--summary",
+        s(&b_out),
+    ]);
+    assert!(a.wait().unwrap().success());
+    assert!(b.wait().unwrap().success());
+    let ov = Overrides {
+        duration: Some(15.0),
+        ..Overrides::default()
+    };
+    assert_eq!(
+        summary(&a_out)["trajectory_digest"],
+        run_in_process(&load("sec7-comparison", &ov))
+            .trajectory_digest
+            .as_str()
+    );
+    assert_eq!(
+        summary(&b_out)["trajectory_digest"],
+        run_in_process(&load("fig7-modified-swarm", &ov))
+            .trajectory_digest
+            .as_str()
+    );
+    srv.assert_clean(&["par-a", "par-b"]);
+}
+
+#[test]
+fn realtime_reports_staleness() {
+    let srv = Server::new("realtime");
+    let out = srv.runs.path("s.json");
+    let sc = scenario_path("sec7-comparison");
+    let o = srv.run(&[
+        "run",
+        s(&sc),
+        "--mode",
+        "realtime",
+        "--duration",
+        "2",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        "rt",
+        "--summary",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sm = summary(&out);
+    assert_eq!(sm["mode"], "realtime");
+    assert_eq!(sm["ticks"], 200);
+    let st = &sm["staleness"];
+    assert!(st["samples"].as_u64().unwrap() > 100, "{st}");
+    let (p50, p99, max) = (
+        st["us"]["p50"].as_f64().unwrap(),
+        st["us"]["p99"].as_f64().unwrap(),
+        st["us"]["max"].as_f64().unwrap(),
+    );
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{st}");
+    // Agents act on a tick's sensing; a command is applied the same or a later tick.
+    assert!(st["ticks"]["p50"].as_f64().unwrap() >= 0.0);
+    assert!(
+        sm["overrun_share"].as_f64().unwrap() >= 0.0
+            && sm["overrun_share"].as_f64().unwrap() <= 1.0
+    );
+    for r in sm["per_robot"].as_array().unwrap() {
+        assert!(r["staleness"]["samples"].as_u64().unwrap() > 0);
+    }
+    srv.assert_clean(&["rt"]);
+}
+
+#[test]
+fn an_agent_started_by_hand_for_an_unknown_run_exits_2_quickly() {
+    let runs = Scratch::new("hand");
+    let start = std::time::Instant::now();
+    let out = Command::new(bin("robot-agent"))
+        .args(["--run", "nosuchrun", "--id", "0"])
+        .env(shared_types::services::RUNS_DIR_ENV, &runs.0)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(start.elapsed() < Duration::from_secs(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no world server is running run nosuchrun")
+    );
+}
+
+#[test]
+fn an_agent_started_by_hand_joins_a_waiting_server() {
+    let srv = Server::new("by-hand");
+    let out = srv.runs.path("s.json");
+    let sc = scenario_path("deadlock-paper-circulation");
+    let mut child = srv.spawn(&[
+        "run",
+        s(&sc),
+        "--duration",
+        "5",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        "byhand",
+        "--spawn-skip",
+        "1",
+        "--summary",
+        s(&out),
+    ]);
+    assert!(wait_until(Duration::from_secs(30), || children_named(
+        child.id(),
+        "robot-agent"
+    )
+    .len()
+        == 1));
+    let agent = Command::new(bin("robot-agent"))
+        .args(["--run", "byhand", "--id", "1"])
+        .env(shared_types::services::RUNS_DIR_ENV, srv.runs_dir())
+        .status()
+        .unwrap();
+    assert!(
+        agent.success(),
+        "the hand-started agent is stopped by the server: {agent}"
+    );
+    assert!(child.wait().unwrap().success());
+    let sm = summary(&out);
+    assert_eq!(sm["missed_commands"], 0);
+    let solo = run_in_process(&load(
+        "deadlock-paper-circulation",
+        &Overrides {
+            duration: Some(5.0),
+            ..Overrides::default()
+        },
+    ));
+    assert_eq!(sm["trajectory_digest"], solo.trajectory_digest.as_str());
+    srv.assert_clean(&["byhand"]);
+}

@@ -1,0 +1,47 @@
+//! The one seam between the world and the agents.
+//!
+//! Each tick the world hands every robot its own [`Sensing`] and collects one [`Command`]
+//! per robot. An in-process implementation runs the agents' library directly; the iceoryx2
+//! implementation carries the same messages between processes. Lockstep runs
+//! must give the same trajectories through both.
+
+use shared_types::{Command, Sensing};
+
+mod in_process;
+mod process;
+
+pub use in_process::InProcess;
+pub use process::{ProcessAgents, ProcessOptions};
+
+/// The transport could not carry out a tick.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct LinkError(pub String);
+
+pub trait AgentLink {
+    /// Delivers `sensing[i]` to robot `i`'s agent only, and fills `commands[i]` with its
+    /// answer, or `None` when none arrived in time.
+    fn exchange(
+        &mut self,
+        sensing: &[Sensing],
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError>;
+
+    /// Agents that went down or came back since the last call (appended to `out`).
+    fn take_events(&mut self, _out: &mut Vec<LinkEvent>) {}
+}
+
+/// A change in an agent's availability.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LinkEvent {
+    pub robot: u32,
+    pub kind: LinkEventKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkEventKind {
+    /// The agent's process is gone: the robot holds still from now on.
+    Down,
+    /// A restarted agent joined: the robot moves again.
+    Up,
+}
