@@ -203,11 +203,26 @@ fn bad_flags_and_missing_files_exit_2() {
 }
 
 #[test]
-fn process_agents_not_built_yet_exit_1_clearly() {
+fn agents_are_processes_by_default_and_a_missing_agent_binary_exits_1() {
+    let dir = Scratch::new("default-agents");
+    let summary = dir.path("s.json");
     let sc = scenario_path("fig4-nsb-single");
-    let out = world_server(&["run", sc.to_str().unwrap(), "--no-record"]);
+    let runs = dir.path("runs");
+    let out = Command::new(bin("world-server"))
+        .args(["run", sc.to_str().unwrap(), "--no-record", "--quiet", "--duration", "1", "--summary", summary.to_str().unwrap()])
+        .env(shared_types::services::RUNS_DIR_ENV, &runs)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(s["agents"], "process");
+    let out = Command::new(bin("world-server"))
+        .args(["run", sc.to_str().unwrap(), "--no-record", "--agent-bin", "/no/such/robot-agent"])
+        .env(shared_types::services::RUNS_DIR_ENV, &runs)
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(1));
-    assert!(stderr(&out).contains("not built yet"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("not found"), "{}", stderr(&out));
 }
 
 #[test]
