@@ -121,10 +121,11 @@ pub fn run_agent(
         .map_err(failed("ready notifier"))?;
 
     let alive = || services::live_server_pid(run).is_some();
+    // Whether anything woke us before the timeout.
     let wait = |d: Duration| {
         listener
             .timed_wait(|_| {}, d)
-            .map(|_| ())
+            .map(|n| n > 0)
             .map_err(failed("wait"))
     };
 
@@ -165,6 +166,8 @@ pub fn run_agent(
         ..Command::default()
     })?;
 
+    // Per tick: one wake-up, one sensing, one command, one notification. The server's
+    // liveness (a file read) and the stop flag are checked only when a wait times out.
     loop {
         let mut latest: Option<Sensing> = None;
         while let Some(s) = sense_sub.receive().map_err(failed("receive sensing"))? {
@@ -174,20 +177,21 @@ pub fn run_agent(
             Some(s) if s.tick == STOP_TICK => return Ok(AgentExit::Stopped),
             Some(s) => send(agent.step(&s))?,
             None => {
-                if stop.load(Ordering::Relaxed) {
-                    return Ok(AgentExit::Interrupted);
+                // Configuration re-sends that raced with the hello.
+                while config_sub
+                    .receive()
+                    .map_err(failed("receive config"))?
+                    .is_some()
+                {}
+                if !wait(LIVENESS_POLL)? {
+                    if stop.load(Ordering::Relaxed) {
+                        return Ok(AgentExit::Interrupted);
+                    }
+                    if !alive() {
+                        return Ok(AgentExit::ServerGone);
+                    }
                 }
-                if !alive() {
-                    return Ok(AgentExit::ServerGone);
-                }
-                wait(LIVENESS_POLL)?;
             }
         }
-        // Drain configuration re-sends that raced with the hello.
-        while config_sub
-            .receive()
-            .map_err(failed("receive config"))?
-            .is_some()
-        {}
     }
 }

@@ -209,7 +209,16 @@ fn agents_are_processes_by_default_and_a_missing_agent_binary_exits_1() {
     let sc = scenario_path("fig4-nsb-single");
     let runs = dir.path("runs");
     let out = Command::new(bin("world-server"))
-        .args(["run", sc.to_str().unwrap(), "--no-record", "--quiet", "--duration", "1", "--summary", summary.to_str().unwrap()])
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--no-record",
+            "--quiet",
+            "--duration",
+            "1",
+            "--summary",
+            summary.to_str().unwrap(),
+        ])
         .env(shared_types::services::RUNS_DIR_ENV, &runs)
         .output()
         .unwrap();
@@ -217,7 +226,13 @@ fn agents_are_processes_by_default_and_a_missing_agent_binary_exits_1() {
     let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     assert_eq!(s["agents"], "process");
     let out = Command::new(bin("world-server"))
-        .args(["run", sc.to_str().unwrap(), "--no-record", "--agent-bin", "/no/such/robot-agent"])
+        .args([
+            "run",
+            sc.to_str().unwrap(),
+            "--no-record",
+            "--agent-bin",
+            "/no/such/robot-agent",
+        ])
         .env(shared_types::services::RUNS_DIR_ENV, &runs)
         .output()
         .unwrap();
