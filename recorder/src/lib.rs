@@ -1,7 +1,19 @@
-//! The recorder: streams the world state, sensing and commands of a run into MCAP.
+//! The recorder: turns a run's frames into an MCAP file that Foxglove and Lichtblick open,
+//! salvages recordings that were killed, and plots runs.
 //!
-//! Not built yet. Until then `world-server run` accepts `--record`/`--no-record` and runs
-//! without writing a recording (it says so on stderr).
+//! [`recording`] decides what is written when, [`scene`] and [`json`] build the messages,
+//! [`writer`] keeps the file readable whatever happens, [`live`] feeds a recording from a
+//! running world server over iceoryx2, [`salvage`] and [`plot`] work on finished files.
 
-/// Whether this build can write recordings.
-pub const AVAILABLE: bool = false;
+pub mod info;
+pub mod json;
+pub mod live;
+pub mod plot;
+pub mod recording;
+pub mod salvage;
+pub mod scene;
+pub mod triangulate;
+pub mod writer;
+
+pub use info::{ObstacleInfo, RecorderReport, WorldInfo};
+pub use recording::{RecordOptions, Recording};

@@ -7,6 +7,7 @@
 
 mod command;
 mod config;
+pub mod frame;
 mod mode;
 mod point;
 mod sensing;

@@ -146,6 +146,22 @@ pub fn command_ready(run: &RunId) -> ServiceName {
     name(format!("rdv/{run}/cmd_ready"))
 }
 
+/// Server -> recorder: one [`FrameHeader`](crate::frame::FrameHeader) plus a slice of
+/// [`RobotFrame`](crate::frame::RobotFrame)s per tick.
+pub fn frames(run: &RunId) -> ServiceName {
+    name(format!("rdv/{run}/frames"))
+}
+
+/// The run's description for the recorder (`run.json` in the run directory).
+pub fn run_info_file(run: &RunId) -> PathBuf {
+    run_dir(run).join("run.json")
+}
+
+/// What the recorder reports when it finishes (`recorder.json` in the run directory).
+pub fn recorder_report_file(run: &RunId) -> PathBuf {
+    run_dir(run).join("recorder.json")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -28,6 +28,7 @@ pub fn run_in_process(scenario: &Scenario) -> RunSummary {
         agents: AgentsMode::InProcess,
         timing: Timing::Lockstep,
         process: None,
+        record: None,
         stop: None,
     };
     run(scenario, &opts, &mut Silent).expect("in-process runs cannot fail")
@@ -131,5 +132,114 @@ pub fn wait_until(timeout: std::time::Duration, mut cond: impl FnMut() -> bool) 
             return false;
         }
         std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// The outside MCAP readers (PyPI `mcap` + `mcap-protobuf-support`, npm `@mcap/core`),
+/// installed on first use into `target/outside-readers`. A test that cannot get them fails:
+/// these checks must not be skipped silently.
+pub struct OutsideReaders {
+    pub python: PathBuf,
+    pub node_dir: PathBuf,
+}
+
+pub fn outside_readers() -> &'static OutsideReaders {
+    static READERS: std::sync::OnceLock<OutsideReaders> = std::sync::OnceLock::new();
+    READERS.get_or_init(|| {
+        let exe = std::env::current_exe().expect("test executable path");
+        let base = exe
+            .parent()
+            .and_then(Path::parent)
+            .and_then(Path::parent)
+            .expect("target dir")
+            .join("outside-readers");
+        std::fs::create_dir_all(&base).expect("outside-readers dir");
+        let src = root().join("tests").join("outside");
+        let venv = base.join("venv");
+        let python = venv.join("bin").join("python");
+        let run = |cmd: &mut std::process::Command, what: &str| {
+            let out = cmd
+                .output()
+                .unwrap_or_else(|e| panic!("{what}: cannot start: {e}"));
+            assert!(
+                out.status.success(),
+                "{what} failed:\n{}\n{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+        };
+        if !base.join("python.ok").exists() {
+            run(
+                std::process::Command::new("python3")
+                    .args(["-m", "venv"])
+                    .arg(&venv),
+                "python3 -m venv",
+            );
+            run(
+                std::process::Command::new(&python).args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    "mcap>=1.2",
+                    "mcap-protobuf-support>=0.5",
+                ]),
+                "pip install mcap mcap-protobuf-support",
+            );
+            std::fs::write(base.join("python.ok"), "").unwrap();
+        }
+        let node_dir = base.join("node");
+        std::fs::create_dir_all(&node_dir).unwrap();
+        for f in ["package.json", "read_mcap.mjs"] {
+            std::fs::copy(src.join(f), node_dir.join(f)).unwrap();
+        }
+        if !base.join("node.ok").exists() {
+            run(
+                std::process::Command::new("npm")
+                    .args(["install", "--silent", "--no-audit", "--no-fund"])
+                    .current_dir(&node_dir),
+                "npm install @mcap/core",
+            );
+            std::fs::write(base.join("node.ok"), "").unwrap();
+        }
+        OutsideReaders { python, node_dir }
+    })
+}
+
+impl OutsideReaders {
+    /// Runs the Python reader on `mcap`; its JSON report.
+    pub fn python_report(&self, mcap: &Path) -> serde_json::Value {
+        let script = root().join("tests").join("outside").join("read_mcap.py");
+        let out = std::process::Command::new(&self.python)
+            .arg(script)
+            .arg(mcap)
+            .output()
+            .expect("python runs");
+        assert!(
+            out.status.success(),
+            "python reader failed on {}:\n{}",
+            mcap.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("python reader prints JSON")
+    }
+
+    /// Runs the @mcap/core reader (`indexed` or `stream`) on `mcap`; its JSON report.
+    pub fn node_report(&self, mcap: &Path, mode: &str) -> serde_json::Value {
+        let out = std::process::Command::new("node")
+            .arg("read_mcap.mjs")
+            .arg(mcap)
+            .arg(mode)
+            .current_dir(&self.node_dir)
+            .output()
+            .expect("node runs");
+        assert!(
+            out.status.success(),
+            "@mcap/core {mode} reader failed on {}:\n{}",
+            mcap.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("node reader prints JSON")
     }
 }

@@ -43,6 +43,7 @@ fn nan_and_infinite_commands_are_refused_and_counted() {
         agents: AgentsMode::InProcess,
         timing: Timing::Lockstep,
         process: None,
+        record: None,
         stop: None,
     };
     for bad in [Point2::new(f64::NAN, 0.0), Point2::new(0.0, f64::INFINITY)] {
@@ -51,7 +52,7 @@ fn nan_and_infinite_commands_are_refused_and_counted() {
             bad,
             skip_robot_1: true,
         };
-        let s = run_with_link(&sc, &mut link, &opts, &mut Silent).unwrap();
+        let s = run_with_link(&sc, &mut link, None, &opts, &mut Silent).unwrap();
         let r0 = &s.per_robot[0];
         assert_eq!(r0.refused_commands, 500);
         assert_eq!(r0.missed_commands, 500);

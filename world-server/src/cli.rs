@@ -1,10 +1,11 @@
 //! The commands behind `world-server`'s subcommands, callable without a process.
 
 use crate::report::{Progress, table};
-use crate::run::{self as runner, AgentsMode, Observer, RunOptions, Silent, Timing};
+use crate::run::{self as runner, AgentsMode, Observer, RecordRequest, RunOptions, Silent, Timing};
 use crate::runs;
 use crate::scenario::{Overrides, Scenario, ScenarioError};
 use crate::transport::ProcessOptions;
+use recorder::RecordOptions;
 use shared_types::services::{self, RunId};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -65,6 +66,8 @@ pub struct RunRequest {
     pub record: Record,
     pub summary: Option<PathBuf>,
     pub quiet: bool,
+    /// Snapshot rate of the recording, simulated Hz.
+    pub record_rate_hz: f64,
 }
 
 /// Which signal stopped the run (0 = none), set by the handler.
@@ -86,19 +89,37 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
     if let Some(p) = &req.summary {
         check_writable(p)?;
     }
-    match &req.record {
-        Record::Off => {}
-        Record::To(path) if !recorder::AVAILABLE => {
+    let record = match &req.record {
+        Record::Off => None,
+        Record::To(path) => {
             let path = path
                 .clone()
                 .unwrap_or_else(|| PathBuf::from(format!("runs/{}.mcap", scenario.name)));
-            eprintln!(
-                "note: recording is not built yet; {} is not written (pass --no-record to silence this)",
-                path.display()
-            );
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|e| {
+                    CliError::BadInput(format!(
+                        "cannot create {} for the recording: {e}",
+                        dir.display()
+                    ))
+                })?;
+            }
+            let recorder_bin = sibling("recorder").unwrap_or_else(|| PathBuf::from("recorder"));
+            if req.agents == AgentsMode::Process && !recorder_bin.is_file() {
+                return Err(CliError::Failed(format!(
+                    "recorder executable {} not found; build it (cargo build -p recorder) or pass --no-record",
+                    recorder_bin.display()
+                )));
+            }
+            Some(RecordRequest {
+                path,
+                recorder_bin,
+                options: RecordOptions {
+                    rate_hz: req.record_rate_hz,
+                    ..RecordOptions::default()
+                },
+            })
         }
-        Record::To(_) => {}
-    }
+    };
     let process = match req.agents {
         AgentsMode::Process => Some(process_options(
             &req.process,
@@ -111,6 +132,7 @@ pub fn run(req: &RunRequest, stop: &AtomicBool, signal: &StopSignal) -> Result<u
         agents: req.agents,
         timing: req.timing,
         process,
+        record,
         stop: Some(stop),
     };
     let summary = if req.quiet {
@@ -199,6 +221,13 @@ fn process_options(p: &ProcessRequest, n: usize, quiet: bool) -> Result<ProcessO
         lockstep: true,
         spawn_skip: p.spawn_skip.clone(),
     })
+}
+
+/// An executable next to this one.
+fn sibling(name: &str) -> Option<PathBuf> {
+    std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(|d| d.join(name)))
 }
 
 /// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder.

@@ -11,6 +11,7 @@ pub mod digest;
 pub mod geometry;
 pub mod grid;
 pub mod metrics;
+pub mod record;
 pub mod report;
 pub mod rng;
 pub mod run;

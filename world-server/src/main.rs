@@ -57,6 +57,10 @@ struct RunArgs {
     /// Do not record the run.
     #[arg(long)]
     no_record: bool,
+    /// Recording: snapshot rate of /tf, /robots/markers, /robots/state and /metrics, in
+    /// simulated Hz (events are recorded every tick).
+    #[arg(long, default_value_t = 20.0)]
+    record_rate_hz: f64,
     /// Write the run summary as JSON to this file.
     #[arg(long)]
     summary: Option<PathBuf>,
@@ -170,6 +174,7 @@ fn main() -> ExitCode {
                 },
                 summary: a.summary,
                 quiet: a.quiet,
+                record_rate_hz: a.record_rate_hz,
             };
             cli::run(&req, &stop, &signal)
         }

@@ -3,6 +3,8 @@
 use crate::digest::Digest;
 use crate::geometry::ObstacleMap;
 use crate::metrics::Metrics;
+use crate::record::{FrameSink, InProcessRecording, ProcessRecording, world_info};
+use crate::runs::RunDir;
 use crate::scenario::Scenario;
 use crate::sensing::{Frame, Sensor};
 use crate::summary::{self, Collisions, RobotSummary, RunSummary};
@@ -10,7 +12,12 @@ use crate::transport::{
     AgentLink, InProcess, LinkEvent, LinkEventKind, ProcessAgents, ProcessOptions,
 };
 use crate::world::{Applied, WorldState, validate_command};
+use recorder::RecordOptions;
+use shared_types::frame::{
+    FLAG_AGENT_DOWN, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT, RobotFrame,
+};
 use shared_types::{Command, Point2, Sensing};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -69,11 +76,33 @@ pub struct RunOptions<'a> {
     pub timing: Timing,
     /// How to start process agents (`agents == Process`).
     pub process: Option<ProcessOptions>,
+    /// Record the run.
+    pub record: Option<RecordRequest>,
     /// Set from a signal handler: the run stops after the current tick and is summarised.
     pub stop: Option<&'a AtomicBool>,
 }
 
-/// Runs `scenario` with agents as `opts` says.
+/// Where and how to record.
+#[derive(Debug, Clone)]
+pub struct RecordRequest {
+    pub path: PathBuf,
+    /// The `recorder` executable (process runs).
+    pub recorder_bin: PathBuf,
+    pub options: RecordOptions,
+}
+
+fn settings(opts: &RunOptions<'_>) -> std::collections::BTreeMap<String, String> {
+    let mut m = std::collections::BTreeMap::new();
+    m.insert("agents".into(), opts.agents.name().into());
+    m.insert("mode".into(), opts.timing.name().into());
+    if let (AgentsMode::Process, Some(p)) = (opts.agents, &opts.process) {
+        m.insert("run_id".into(), p.run.to_string());
+    }
+    m.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    m
+}
+
+/// Runs `scenario` with agents as `opts` says, recording it if asked.
 pub fn run(
     scenario: &Scenario,
     opts: &RunOptions<'_>,
@@ -82,7 +111,23 @@ pub fn run(
     match opts.agents {
         AgentsMode::InProcess => {
             let mut link = InProcess::new(&scenario.agent_configs());
-            run_with_link(scenario, &mut link, opts, observer)
+            let mut rec = match &opts.record {
+                Some(r) => Some(
+                    InProcessRecording::create(
+                        &r.path,
+                        world_info(scenario, settings(opts)),
+                        r.options,
+                    )
+                    .map_err(RunError)?,
+                ),
+                None => None,
+            };
+            let sink = rec.as_mut().map(|r| r as &mut dyn FrameSink);
+            let mut summary = run_with_link(scenario, &mut link, sink, opts, observer)?;
+            if let Some(r) = rec.as_mut() {
+                summary.recorder = r.finish().map_err(RunError)?;
+            }
+            Ok(summary)
         }
         AgentsMode::Process => {
             let mut po = opts
@@ -90,9 +135,30 @@ pub fn run(
                 .clone()
                 .ok_or_else(|| RunError("process agents need process options".into()))?;
             po.lockstep = opts.timing == Timing::Lockstep;
+            let _dir = RunDir::create(&po.run).map_err(RunError)?;
+            let mut rec = match &opts.record {
+                Some(r) => Some(
+                    ProcessRecording::start(
+                        &po.run,
+                        &world_info(scenario, settings(opts)),
+                        &r.path,
+                        &r.recorder_bin,
+                        r.options,
+                        po.join_timeout,
+                    )
+                    .map_err(|e| RunError(format!("the recorder could not be started: {e}")))?,
+                ),
+                None => None,
+            };
             let mut link = ProcessAgents::start(&scenario.agent_configs(), po)
                 .map_err(|e| RunError(format!("the agents could not be started: {e}")))?;
-            run_with_link(scenario, &mut link, opts, observer)
+            let sink = rec.as_mut().map(|r| r as &mut dyn FrameSink);
+            let mut summary = run_with_link(scenario, &mut link, sink, opts, observer)?;
+            drop(link);
+            if let Some(r) = rec.as_mut() {
+                summary.recorder = r.finish(Duration::from_secs(30));
+            }
+            Ok(summary)
         }
     }
 }
@@ -105,6 +171,7 @@ const PROGRESS_EVERY: u64 = 64;
 pub fn run_with_link(
     scenario: &Scenario,
     link: &mut dyn AgentLink,
+    mut sink: Option<&mut dyn FrameSink>,
     opts: &RunOptions<'_>,
     observer: &mut dyn Observer,
 ) -> Result<RunSummary, RunError> {
@@ -134,12 +201,13 @@ pub fn run_with_link(
     let mut events: Vec<LinkEvent> = Vec::new();
     let mut downs = vec![0u64; n];
     let mut ups = vec![0u64; n];
+    // Recording buffers, reused every tick.
+    let mut rec = FrameBuffers::new(n, sink.is_some());
     let mut overruns = 0u64;
-    let mut interrupted = false;
 
     let started = Instant::now();
     let mut tick = 0u64;
-    loop {
+    let interrupted = loop {
         let tick_start = Instant::now();
         let t = tick as f64 * dt;
         sensor.sense(&world.positions, &map, tick, t, &mut sensing, &mut frame);
@@ -148,12 +216,23 @@ pub fn run_with_link(
         if exact_pairs && frame.min_robot_distance.is_infinite() && n > 1 {
             metrics.observe_all_pairs(&world.positions);
         }
-        if tick == ticks {
-            break;
-        }
-        if opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-            interrupted = true;
-            break;
+        if tick == ticks || opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+            if let Some(sink) = sink.as_deref_mut() {
+                rec.commands.iter_mut().for_each(|c| *c = Point2::ZERO);
+                rec.velocities.iter_mut().for_each(|c| *c = Point2::ZERO);
+                let h = rec.fill(
+                    tick,
+                    t,
+                    &sensing,
+                    &frame,
+                    &metrics,
+                    scenario,
+                    latency_us.last().copied().unwrap_or(0.0),
+                    true,
+                );
+                sink.frame(&h, &rec.frames).map_err(RunError)?;
+            }
+            break tick != ticks;
         }
 
         sent_at[(tick % STALENESS_RING as u64) as usize] = tick_start;
@@ -172,6 +251,18 @@ pub fn run_with_link(
                 };
                 staleness.record(i, age, us);
             }
+            if rec.on {
+                rec.commands[i] = if matches!(applied, Applied::Ok(_)) {
+                    vel
+                } else {
+                    Point2::ZERO
+                };
+                rec.velocities[i] = crate::world::saturate(vel, scenario.robot.max_speed);
+                rec.modes[i] = match applied {
+                    Applied::Ok(m) => m as u32,
+                    _ => shared_types::Mode::Missed as u32,
+                };
+            }
             *v = vel;
             metrics.command(i, applied);
             *c = None;
@@ -179,9 +270,28 @@ pub fn run_with_link(
         link.take_events(&mut events);
         for e in events.drain(..) {
             match e.kind {
-                LinkEventKind::Down => downs[e.robot as usize] += 1,
-                LinkEventKind::Up => ups[e.robot as usize] += 1,
+                LinkEventKind::Down => {
+                    downs[e.robot as usize] += 1;
+                    rec.set_down(e.robot, true);
+                }
+                LinkEventKind::Up => {
+                    ups[e.robot as usize] += 1;
+                    rec.set_down(e.robot, false);
+                }
             }
+        }
+        if let Some(sink) = sink.as_deref_mut() {
+            let h = rec.fill(
+                tick,
+                t,
+                &sensing,
+                &frame,
+                &metrics,
+                scenario,
+                latency_us.last().copied().unwrap_or(0.0),
+                false,
+            );
+            sink.frame(&h, &rec.frames).map_err(RunError)?;
         }
         world.step(&velocities, dt, scenario.robot.max_speed);
         tick += 1;
@@ -198,7 +308,7 @@ pub fn run_with_link(
         if tick.is_multiple_of(PROGRESS_EVERY) {
             observer.progress(tick, ticks, tick as f64 * dt, metrics.reached_now);
         }
-    }
+    };
     observer.progress(tick, ticks, tick as f64 * dt, metrics.reached_now);
     let wall = started.elapsed().as_secs_f64();
 
@@ -262,6 +372,7 @@ pub fn run_with_link(
             0.0
         },
         staleness: realtime.then(|| staleness.overall()),
+        recorder: None,
         run_id: opts
             .process
             .as_ref()
@@ -269,6 +380,91 @@ pub fn run_with_link(
             .map(|p| p.run.to_string()),
         interrupted,
     })
+}
+
+/// Per-tick recording state: what each robot was commanded and did, and the frames built
+/// from it. Empty (and untouched) when the run is not recorded.
+struct FrameBuffers {
+    on: bool,
+    commands: Vec<Point2>,
+    velocities: Vec<Point2>,
+    modes: Vec<u32>,
+    down: Vec<bool>,
+    frames: Vec<RobotFrame>,
+}
+
+impl FrameBuffers {
+    fn new(n: usize, on: bool) -> Self {
+        let n = if on { n } else { 0 };
+        Self {
+            on,
+            commands: vec![Point2::ZERO; n],
+            velocities: vec![Point2::ZERO; n],
+            modes: vec![0; n],
+            down: vec![false; n],
+            frames: vec![RobotFrame::default(); n],
+        }
+    }
+
+    fn set_down(&mut self, robot: u32, down: bool) {
+        if let Some(d) = self.down.get_mut(robot as usize) {
+            *d = down;
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn fill(
+        &mut self,
+        tick: u64,
+        t: f64,
+        sensing: &[Sensing],
+        frame: &Frame,
+        metrics: &Metrics,
+        sc: &Scenario,
+        latency_us: f64,
+        last: bool,
+    ) -> FrameHeader {
+        let mut reached = 0;
+        for (i, f) in self.frames.iter_mut().enumerate() {
+            let s = sensing[i];
+            let mut flags = 0;
+            if self.down[i] {
+                flags |= FLAG_AGENT_DOWN;
+            }
+            if frame.obstacle_distance[i] < sc.robot.radius {
+                flags |= FLAG_OBSTACLE_CONTACT;
+            }
+            if s.position.distance(sc.rendezvous) <= sc.reach_radius {
+                flags |= FLAG_REACHED;
+                reached += 1;
+            }
+            *f = RobotFrame {
+                sensing: s,
+                command: self.commands[i],
+                velocity: self.velocities[i],
+                mode: self.modes[i],
+                flags,
+                contact_robot: NO_ROBOT,
+                _reserved: 0,
+            };
+        }
+        for &(a, b) in &frame.contacts {
+            let (a, b) = (a as usize, b as usize);
+            self.frames[a].contact_robot = self.frames[a].contact_robot.min(b as u32);
+            self.frames[b].contact_robot = self.frames[b].contact_robot.min(a as u32);
+        }
+        FrameHeader {
+            tick,
+            sim_time: t,
+            robots: sensing.len() as u32,
+            reached,
+            min_robot_distance: metrics.min_robot_distance,
+            min_obstacle_distance: metrics.min_obstacle_distance,
+            tick_latency_us: latency_us,
+            last: last as u32,
+            _reserved: 0,
+        }
+    }
 }
 
 /// Ticks of sensing send times kept for staleness.

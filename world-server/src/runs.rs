@@ -46,6 +46,30 @@ pub fn sweep_stale() -> Swept {
     swept
 }
 
+/// A run's directory with its `server.pid`; dropping it removes the directory, the
+/// iceoryx2 root and the run's shared memory (after every process of the run is gone).
+pub struct RunDir(RunId);
+
+impl RunDir {
+    pub fn create(run: &RunId) -> Result<Self, String> {
+        let dir = services::run_dir(run);
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        std::fs::write(
+            services::server_pid_file(run),
+            std::process::id().to_string(),
+        )
+        .map_err(|e| format!("cannot write server.pid: {e}"))?;
+        Ok(Self(run.clone()))
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        remove_run(&self.0);
+    }
+}
+
 /// Removes a run's directory and shared-memory objects; returns how many shm files went.
 pub fn remove_run(run: &RunId) -> usize {
     let _ = std::fs::remove_dir_all(services::run_dir(run));

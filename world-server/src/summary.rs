@@ -89,6 +89,8 @@ pub struct RunSummary {
     pub staleness: Option<StalenessSummary>,
     /// The iceoryx2 run id (process agents only).
     pub run_id: Option<String>,
+    /// The recording (`null` with `--no-record`): file, frames, frames dropped, messages, bytes.
+    pub recorder: Option<recorder::RecorderReport>,
     /// The run was stopped (Ctrl-C, SIGTERM) before its duration.
     pub interrupted: bool,
 }

@@ -62,7 +62,7 @@ struct Robot {
     starts: u32,
 }
 
-/// The run's agents; dropping it stops them and removes the run's shared memory.
+/// The run's agents; dropping it stops and reaps them.
 pub struct ProcessAgents {
     session: Option<Session>,
     run: RunId,
@@ -143,9 +143,9 @@ impl AgentLink for ProcessAgents {
 
 impl Drop for ProcessAgents {
     fn drop(&mut self) {
-        // Stop and reap the agents, drop every port and the node, then remove the files.
+        // Stop and reap the agents, then drop every port and the node. The run's files go
+        // with its `RunDir`.
         drop(self.session.take());
-        runs::remove_run(&self.run);
     }
 }
 
@@ -154,14 +154,6 @@ impl Session {
         let n = configs.len();
         let run = &opts.run;
         runs::raise_fd_limit();
-        let dir = services::run_dir(run);
-        std::fs::create_dir_all(&dir).map_err(err(format!("cannot create {}", dir.display())))?;
-        std::fs::write(
-            services::server_pid_file(run),
-            std::process::id().to_string(),
-        )
-        .map_err(err("cannot write server.pid"))?;
-
         let cfg = services::iox_config(run, n).map_err(LinkError)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new("world-server").map_err(err("node name"))?)

@@ -1,0 +1,57 @@
+//! What the recorder needs to know about a run besides its frames: the static world and the
+//! run's settings. The world server writes it as `run.json` in the run directory.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
+pub enum ObstacleInfo {
+    Circle {
+        center: [f64; 2],
+        radius: f64,
+    },
+    Rectangle {
+        min: [f64; 2],
+        max: [f64; 2],
+        angle: f64,
+    },
+    Polygon {
+        points: Vec<[f64; 2]>,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorldInfo {
+    pub scenario: String,
+    pub description: Option<String>,
+    /// Path of the scenario file, and its text (attached to the recording).
+    pub scenario_file: Option<String>,
+    pub scenario_text: Option<String>,
+    pub bounds: [[f64; 2]; 2],
+    pub dt: f64,
+    pub seed: u64,
+    pub robots: usize,
+    pub radius: f64,
+    pub safe_distance: f64,
+    pub sensing_range: f64,
+    pub rendezvous: [f64; 2],
+    pub reach_radius: f64,
+    pub controller: String,
+    pub circulation: String,
+    pub obstacles: Vec<ObstacleInfo>,
+    /// Run settings (agents, mode, run id, ...), written into the MCAP metadata.
+    pub settings: BTreeMap<String, String>,
+}
+
+/// What a recorder reports when it finishes (`recorder.json`, and the run summary).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RecorderReport {
+    pub path: String,
+    /// Frames received from the world.
+    pub frames: u64,
+    /// Frames the recorder never saw because it fell behind (gaps in the tick sequence).
+    pub dropped: u64,
+    pub messages: u64,
+    pub bytes: u64,
+}

@@ -1,0 +1,212 @@
+//! `recorder plot`: a top-down picture of a recorded run (SVG, or PNG for `.png` names):
+//! obstacles, rendezvous point and reach radius, every robot's trajectory, final positions
+//! (filled when the robot arrived, a cross when it did not).
+
+use crate::info::{ObstacleInfo, WorldInfo};
+use crate::recording::WORLD_ATTACHMENT;
+use mcap::read::Options;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("{0}")]
+    Invalid(String),
+    #[error("drawing: {0}")]
+    Draw(String),
+}
+
+/// The trajectories in a recording, from its `/robots/state` messages.
+pub struct Tracks {
+    pub info: WorldInfo,
+    pub paths: Vec<Vec<(f64, f64)>>,
+    pub reached: Vec<bool>,
+}
+
+pub fn read_tracks(path: &Path) -> Result<Tracks, PlotError> {
+    let data = std::fs::read(path)?;
+    let mut info: Option<WorldInfo> = None;
+    for rec in mcap::read::LinearReader::new_with_options(&data, Options::IgnoreEndMagic.into())
+        .map_err(|e| PlotError::Invalid(e.to_string()))?
+    {
+        if let Ok(mcap::records::Record::Attachment { header, data, .. }) = rec
+            && header.name == WORLD_ATTACHMENT
+        {
+            info = serde_json::from_slice(&data).ok();
+        }
+    }
+    let info = info.ok_or_else(|| {
+        PlotError::Invalid(format!(
+            "{} has no {WORLD_ATTACHMENT} attachment: not a rendezvous recording?",
+            path.display()
+        ))
+    })?;
+    let mut paths = vec![Vec::new(); info.robots];
+    let mut reached = vec![false; info.robots];
+    for m in mcap::MessageStream::new_with_options(&data, Options::IgnoreEndMagic.into())
+        .map_err(|e| PlotError::Invalid(e.to_string()))?
+    {
+        let Ok(m) = m else { break };
+        if m.channel.topic != "/robots/state" {
+            continue;
+        }
+        let v: serde_json::Value =
+            serde_json::from_slice(&m.data).map_err(|e| PlotError::Invalid(e.to_string()))?;
+        for r in v["robots"].as_array().into_iter().flatten() {
+            let i = r["id"].as_u64().unwrap_or(u64::MAX) as usize;
+            if let (Some(p), Some(x), Some(y)) =
+                (paths.get_mut(i), r["x"].as_f64(), r["y"].as_f64())
+            {
+                p.push((x, y));
+                reached[i] = r["reached"].as_bool().unwrap_or(false);
+            }
+        }
+    }
+    Ok(Tracks {
+        info,
+        paths,
+        reached,
+    })
+}
+
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    t: &Tracks,
+    text: bool,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw(format!("{e:?}"));
+    root.fill(&WHITE).map_err(err)?;
+    let b = t.info.bounds;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(20);
+    if text {
+        builder.caption(
+            format!(
+                "{}: {} ({}), {} of {} reached",
+                t.info.scenario,
+                t.info.controller,
+                t.info.circulation,
+                t.reached.iter().filter(|r| **r).count(),
+                t.reached.len()
+            ),
+            ("sans-serif", 18),
+        );
+        builder.x_label_area_size(30).y_label_area_size(40);
+    }
+    let mut chart = builder
+        .build_cartesian_2d(b[0][0]..b[1][0], b[0][1]..b[1][1])
+        .map_err(err)?;
+    if text {
+        chart.configure_mesh().disable_mesh().draw().map_err(err)?;
+    }
+    let area: &DrawingArea<DB, Cartesian2d<RangedCoordf64, RangedCoordf64>> = chart.plotting_area();
+    let green = RGBColor(150, 200, 150).filled();
+    for o in &t.info.obstacles {
+        match o {
+            ObstacleInfo::Circle { center, radius } => {
+                let pts: Vec<(f64, f64)> = (0..64)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * k as f64 / 64.0;
+                        (center[0] + radius * a.cos(), center[1] + radius * a.sin())
+                    })
+                    .collect();
+                area.draw(&Polygon::new(pts, green)).map_err(err)?;
+            }
+            ObstacleInfo::Rectangle { min, max, angle } => {
+                let (cx, cy) = ((min[0] + max[0]) / 2.0, (min[1] + max[1]) / 2.0);
+                let (hx, hy) = ((max[0] - min[0]) / 2.0, (max[1] - min[1]) / 2.0);
+                let (s, c) = angle.sin_cos();
+                let pts: Vec<(f64, f64)> = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
+                    .iter()
+                    .map(|&(x, y)| (cx + c * x - s * y, cy + s * x + c * y))
+                    .collect();
+                area.draw(&Polygon::new(pts, green)).map_err(err)?;
+            }
+            ObstacleInfo::Polygon { points } => {
+                area.draw(&Polygon::new(
+                    points.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>(),
+                    green,
+                ))
+                .map_err(err)?;
+            }
+        }
+    }
+    let c = t.info.rendezvous;
+    let purple = RGBColor(140, 50, 190);
+    let ring: Vec<(f64, f64)> = (0..=64)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / 64.0;
+            (
+                c[0] + t.info.reach_radius * a.cos(),
+                c[1] + t.info.reach_radius * a.sin(),
+            )
+        })
+        .collect();
+    area.draw(&PathElement::new(ring, purple.stroke_width(1)))
+        .map_err(err)?;
+    area.draw(&Circle::new((c[0], c[1]), 5, purple.filled()))
+        .map_err(err)?;
+    for (i, p) in t.paths.iter().enumerate() {
+        let col = PALETTE[i % PALETTE.len()];
+        // At most ~1500 points per path keeps the SVG small without visible loss.
+        let step = (p.len() / 1500).max(1);
+        let mut thin: Vec<(f64, f64)> = p.iter().step_by(step).copied().collect();
+        thin.extend(p.last().copied());
+        area.draw(&PathElement::new(thin, col.stroke_width(2)))
+            .map_err(err)?;
+        if let (Some(&start), Some(&end)) = (p.first(), p.last()) {
+            area.draw(&Circle::new(start, 3, col.stroke_width(1)))
+                .map_err(err)?;
+            if t.reached[i] {
+                area.draw(&Circle::new(end, 5, col.filled())).map_err(err)?;
+            } else {
+                area.draw(&Cross::new(end, 7, RED.stroke_width(3)))
+                    .map_err(err)?;
+            }
+        }
+    }
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// Writes the plot of `input` to `output` (PNG when it ends in `.png`, else SVG).
+pub fn plot(input: &Path, output: &Path) -> Result<Tracks, PlotError> {
+    let tracks = read_tracks(input)?;
+    let png = output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if png {
+        // No font is built in for bitmaps: the PNG has no text.
+        draw(
+            BitMapBackend::new(output, (900, 900)).into_drawing_area(),
+            &tracks,
+            false,
+        )?;
+    } else {
+        draw(
+            SVGBackend::new(output, (900, 900)).into_drawing_area(),
+            &tracks,
+            true,
+        )?;
+    }
+    Ok(tracks)
+}

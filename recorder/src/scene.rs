@@ -1,0 +1,324 @@
+//! Foxglove scene messages: each one a complete snapshot of its topic, in the `world` frame,
+//! so seeking (which backfills only the latest message per topic) always shows everything.
+
+use crate::info::{ObstacleInfo, WorldInfo};
+use crate::triangulate::triangulate;
+use foxglove::messages::{
+    ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
+    LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate,
+    TextPrimitive, Timestamp, TriangleListPrimitive, Vector3,
+};
+use shared_types::frame::{FLAG_AGENT_DOWN, RobotFrame};
+use shared_types::{Mode, Point2};
+use std::collections::VecDeque;
+
+pub const FRAME: &str = "world";
+
+pub fn timestamp(log_time: u64) -> Timestamp {
+    Timestamp::new(
+        (log_time / 1_000_000_000) as u32,
+        (log_time % 1_000_000_000) as u32,
+    )
+}
+
+fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+/// Body colour per behaviour mode (the legend is in README).
+pub fn mode_color(mode: Mode) -> Color {
+    match mode {
+        Mode::GoToGoal => rgba(0.20, 0.70, 0.30, 1.0),
+        Mode::AvoidObstacle => rgba(0.95, 0.55, 0.10, 1.0),
+        Mode::AvoidRobot => rgba(0.20, 0.45, 0.90, 1.0),
+        Mode::AvoidObstacleRobot => rgba(0.60, 0.30, 0.80, 1.0),
+        Mode::FollowWall => rgba(0.95, 0.85, 0.10, 1.0),
+        Mode::FollowWallAvoidRobot => rgba(0.75, 0.50, 0.20, 1.0),
+        Mode::Missed => rgba(0.50, 0.50, 0.50, 1.0),
+    }
+}
+
+fn pose(x: f64, y: f64, z: f64, yaw: f64) -> Pose {
+    Pose {
+        position: Some(Vector3 { x, y, z }),
+        orientation: Some(Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: (yaw / 2.0).sin(),
+            w: (yaw / 2.0).cos(),
+        }),
+    }
+}
+
+fn entity(id: String, ts: Timestamp) -> SceneEntity {
+    SceneEntity {
+        timestamp: Some(ts),
+        frame_id: FRAME.into(),
+        id,
+        ..Default::default()
+    }
+}
+
+fn replace_all(ts: Timestamp, entities: Vec<SceneEntity>) -> SceneUpdate {
+    SceneUpdate {
+        deletions: vec![SceneEntityDeletion {
+            timestamp: Some(ts),
+            r#type: 1,
+            id: String::new(),
+        }],
+        entities,
+    }
+}
+
+fn p3(x: f64, y: f64, z: f64) -> Point3 {
+    Point3 { x, y, z }
+}
+
+fn ring(c: Point2, r: f64, n: usize) -> Vec<Point3> {
+    (0..n)
+        .map(|k| {
+            let a = std::f64::consts::TAU * k as f64 / n as f64;
+            p3(c.x + r * a.cos(), c.y + r * a.sin(), 0.02)
+        })
+        .collect()
+}
+
+/// `/world/static`: obstacles (concave polygons triangulated, with an outline), the
+/// rendezvous point and its reach radius.
+pub fn static_world(info: &WorldInfo, ts: Timestamp) -> SceneUpdate {
+    let grey = rgba(0.55, 0.75, 0.55, 0.9);
+    let mut entities = Vec::new();
+    for (i, o) in info.obstacles.iter().enumerate() {
+        let mut e = entity(String::new(), ts);
+        match o {
+            ObstacleInfo::Circle { center, radius } => {
+                e.id = format!("obstacle/circle/{i}");
+                e.cylinders.push(CylinderPrimitive {
+                    pose: Some(pose(center[0], center[1], 0.5, 0.0)),
+                    size: Some(Vector3 {
+                        x: 2.0 * radius,
+                        y: 2.0 * radius,
+                        z: 1.0,
+                    }),
+                    bottom_scale: 1.0,
+                    top_scale: 1.0,
+                    color: Some(grey),
+                });
+            }
+            ObstacleInfo::Rectangle { min, max, angle } => {
+                e.id = format!("obstacle/rect/{i}");
+                e.cubes.push(CubePrimitive {
+                    pose: Some(pose(
+                        (min[0] + max[0]) / 2.0,
+                        (min[1] + max[1]) / 2.0,
+                        0.5,
+                        *angle,
+                    )),
+                    size: Some(Vector3 {
+                        x: max[0] - min[0],
+                        y: max[1] - min[1],
+                        z: 1.0,
+                    }),
+                    color: Some(grey),
+                });
+            }
+            ObstacleInfo::Polygon { points } => {
+                e.id = format!("obstacle/poly/{i}");
+                let tris = triangulate(points);
+                e.triangles.push(TriangleListPrimitive {
+                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                    points: tris
+                        .iter()
+                        .flatten()
+                        .map(|&k| p3(points[k][0], points[k][1], 0.5))
+                        .collect(),
+                    color: Some(grey),
+                    ..Default::default()
+                });
+                e.lines.push(LinePrimitive {
+                    r#type: 1,
+                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                    thickness: 0.15,
+                    points: points.iter().map(|p| p3(p[0], p[1], 0.55)).collect(),
+                    color: Some(rgba(0.2, 0.4, 0.2, 1.0)),
+                    ..Default::default()
+                });
+            }
+        }
+        entities.push(e);
+    }
+    let c = Point2::new(info.rendezvous[0], info.rendezvous[1]);
+    let mut r = entity("rendezvous".into(), ts);
+    r.cylinders.push(CylinderPrimitive {
+        pose: Some(pose(c.x, c.y, 0.05, 0.0)),
+        size: Some(Vector3 {
+            x: 1.0,
+            y: 1.0,
+            z: 0.1,
+        }),
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: Some(rgba(0.55, 0.2, 0.75, 1.0)),
+    });
+    r.lines.push(LinePrimitive {
+        r#type: 1,
+        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+        thickness: 0.1,
+        points: ring(c, info.reach_radius, 64),
+        color: Some(rgba(0.55, 0.2, 0.75, 0.8)),
+        ..Default::default()
+    });
+    r.texts.push(TextPrimitive {
+        pose: Some(pose(c.x, c.y + 1.0, 0.5, 0.0)),
+        billboard: true,
+        font_size: 14.0,
+        scale_invariant: true,
+        color: Some(rgba(0.55, 0.2, 0.75, 1.0)),
+        text: "rendezvous".into(),
+    });
+    entities.push(r);
+    replace_all(ts, entities)
+}
+
+/// `/tf`: `world -> robot_<i>` for every robot.
+pub fn transforms(robots: &[RobotFrame], ts: Timestamp) -> FrameTransforms {
+    FrameTransforms {
+        transforms: robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| FrameTransform {
+                timestamp: Some(ts),
+                parent_frame_id: FRAME.into(),
+                child_frame_id: format!("robot_{i}"),
+                translation: Some(Vector3 {
+                    x: r.sensing.position.x,
+                    y: r.sensing.position.y,
+                    z: 0.0,
+                }),
+                rotation: Some(Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    w: 1.0,
+                }),
+            })
+            .collect(),
+    }
+}
+
+fn arrow(from: Point2, v: Point2, color: Color, z: f64) -> Option<ArrowPrimitive> {
+    let len = v.norm();
+    (len > 1e-3).then(|| ArrowPrimitive {
+        pose: Some(pose(from.x, from.y, z, v.y.atan2(v.x))),
+        shaft_length: len,
+        shaft_diameter: 0.08,
+        head_length: 0.3,
+        head_diameter: 0.25,
+        color: Some(color),
+    })
+}
+
+/// `/robots/markers`: bodies coloured by mode, applied-velocity and commanded-velocity arrows,
+/// id labels.
+pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
+    let entities = robots
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let x = r.sensing.position;
+            let mode = Mode::from_u32(r.mode).unwrap_or(Mode::Missed);
+            let down = r.flags & FLAG_AGENT_DOWN != 0;
+            let mut e = entity(format!("robot/{i}"), ts);
+            e.cylinders.push(CylinderPrimitive {
+                pose: Some(pose(x.x, x.y, 0.1, 0.0)),
+                size: Some(Vector3 {
+                    x: 2.0 * info.radius,
+                    y: 2.0 * info.radius,
+                    z: 0.2,
+                }),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: Some(if down {
+                    rgba(0.8, 0.1, 0.1, 1.0)
+                } else {
+                    mode_color(mode)
+                }),
+            });
+            e.arrows
+                .extend(arrow(x, r.velocity, rgba(0.1, 0.1, 0.1, 1.0), 0.25));
+            e.arrows
+                .extend(arrow(x, r.command, rgba(0.9, 0.2, 0.2, 0.8), 0.3));
+            e.texts.push(TextPrimitive {
+                pose: Some(pose(x.x, x.y + 0.9, 0.4, 0.0)),
+                billboard: true,
+                font_size: 12.0,
+                scale_invariant: true,
+                color: Some(rgba(0.0, 0.0, 0.0, 1.0)),
+                text: format!("{i}"),
+            });
+            e
+        })
+        .collect();
+    replace_all(ts, entities)
+}
+
+/// `/robots/sensing`: each robot's sensing range and lines to what it senses.
+pub fn sensing(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
+    let entities = robots
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let s = &r.sensing;
+            let x = s.position;
+            let mut e = entity(format!("sensing/{i}"), ts);
+            e.lines.push(LinePrimitive {
+                r#type: 1,
+                pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                thickness: 0.04,
+                points: ring(x, info.sensing_range, 24),
+                color: Some(rgba(0.3, 0.3, 0.8, 0.25)),
+                ..Default::default()
+            });
+            let mut seen = Vec::new();
+            if let Some(o) = s.obstacle() {
+                seen.extend([p3(x.x, x.y, 0.05), p3(o.point.x, o.point.y, 0.05)]);
+            }
+            for n in s.neighbours() {
+                seen.extend([p3(x.x, x.y, 0.05), p3(n.x, n.y, 0.05)]);
+            }
+            if !seen.is_empty() {
+                e.lines.push(LinePrimitive {
+                    r#type: 2,
+                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                    thickness: 0.05,
+                    points: seen,
+                    color: Some(rgba(0.9, 0.4, 0.1, 0.8)),
+                    ..Default::default()
+                });
+            }
+            e
+        })
+        .collect();
+    replace_all(ts, entities)
+}
+
+/// `/robots/trails`: the recent path of every robot.
+pub fn trails(trails: &[VecDeque<Point2>], ts: Timestamp) -> SceneUpdate {
+    let entities = trails
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let mut e = entity(format!("trail/{i}"), ts);
+            e.lines.push(LinePrimitive {
+                r#type: 0,
+                pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+                thickness: 0.06,
+                points: t.iter().map(|p| p3(p.x, p.y, 0.01)).collect(),
+                color: Some(rgba(0.2, 0.2, 0.2, 0.6)),
+                ..Default::default()
+            });
+            e
+        })
+        .collect();
+    replace_all(ts, entities)
+}

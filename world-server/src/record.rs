@@ -1,0 +1,218 @@
+//! The run's side of recording: what the recorder is told about the world, and the sink
+//! every tick's frame goes to (the recorder library in-process, or the frame service that
+//! the recorder process reads).
+
+use crate::geometry::ObstacleSpec;
+use crate::scenario::Scenario;
+use recorder::{ObstacleInfo, RecordOptions, RecorderReport, Recording, WorldInfo};
+use shared_types::frame::{FrameHeader, RobotFrame};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// Where each tick's frame goes.
+pub trait FrameSink {
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String>;
+}
+
+/// The static description of a scenario's world for the recorder.
+pub fn world_info(s: &Scenario, settings: BTreeMap<String, String>) -> WorldInfo {
+    WorldInfo {
+        scenario: s.name.clone(),
+        description: s.description.clone(),
+        scenario_file: Some(s.source.display().to_string()),
+        scenario_text: std::fs::read_to_string(&s.source).ok(),
+        bounds: [s.bounds[0].into(), s.bounds[1].into()],
+        dt: s.dt,
+        seed: s.seed,
+        robots: s.robot_count(),
+        radius: s.robot.radius,
+        safe_distance: s.robot.safe_distance,
+        sensing_range: s.robot.sensing_range,
+        rendezvous: s.rendezvous.into(),
+        reach_radius: s.reach_radius,
+        controller: s.controller.kind.name().into(),
+        circulation: s.controller.circulation.name().into(),
+        obstacles: s
+            .obstacles
+            .iter()
+            .map(|o| match o {
+                ObstacleSpec::Circle { center, radius } => ObstacleInfo::Circle {
+                    center: (*center).into(),
+                    radius: *radius,
+                },
+                ObstacleSpec::Rectangle { min, max, angle } => ObstacleInfo::Rectangle {
+                    min: (*min).into(),
+                    max: (*max).into(),
+                    angle: *angle,
+                },
+                ObstacleSpec::Polygon { points } => ObstacleInfo::Polygon {
+                    points: points.iter().map(|&p| p.into()).collect(),
+                },
+            })
+            .collect(),
+        settings,
+    }
+}
+
+/// In-process runs feed the recorder library directly.
+pub struct InProcessRecording(Option<Recording>);
+
+impl InProcessRecording {
+    pub fn create(path: &Path, info: WorldInfo, opts: RecordOptions) -> Result<Self, String> {
+        Recording::create(path, info, opts)
+            .map(|r| Self(Some(r)))
+            .map_err(|e| format!("cannot record to {}: {e}", path.display()))
+    }
+
+    pub fn finish(&mut self) -> Result<Option<RecorderReport>, String> {
+        self.0
+            .take()
+            .map(|r| r.finish().map_err(|e| e.to_string()))
+            .transpose()
+    }
+}
+
+impl FrameSink for InProcessRecording {
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String> {
+        match self.0.as_mut() {
+            Some(r) => r.frame(header, robots).map_err(|e| e.to_string()),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Process runs publish frames on the run's frame service; a `recorder` process writes them.
+pub struct ProcessRecording {
+    publisher: iceoryx2::port::publisher::Publisher<
+        iceoryx2::prelude::ipc::Service,
+        [RobotFrame],
+        FrameHeader,
+    >,
+    child: Option<std::process::Child>,
+    run: shared_types::services::RunId,
+    // Dropped last.
+    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+}
+
+impl ProcessRecording {
+    /// Writes `run.json`, creates the frame service, starts `recorder --run ID --out FILE`
+    /// and waits until it listens, so it sees the first tick.
+    pub fn start(
+        run: &shared_types::services::RunId,
+        info: &WorldInfo,
+        out: &Path,
+        recorder_bin: &Path,
+        opts: RecordOptions,
+        timeout: std::time::Duration,
+    ) -> Result<Self, String> {
+        use iceoryx2::prelude::*;
+        use shared_types::services;
+        let n = info.robots;
+        let json = serde_json::to_string(info).map_err(|e| e.to_string())?;
+        std::fs::write(services::run_info_file(run), json)
+            .map_err(|e| format!("cannot write run.json: {e}"))?;
+        let cfg = services::iox_config(run, n)?;
+        let node = NodeBuilder::new()
+            .config(&cfg)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| format!("cannot create the recorder node: {e:?}"))?;
+        let svc = node
+            .service_builder(&services::frames(run))
+            .publish_subscribe::<[RobotFrame]>()
+            .user_header::<FrameHeader>()
+            .max_publishers(1)
+            .max_subscribers(2)
+            .max_nodes(4)
+            .subscriber_max_buffer_size(recorder::live::FRAME_BUFFER)
+            .create()
+            .map_err(|e| format!("cannot create the frame service: {e:?}"))?;
+        let publisher = svc
+            .publisher_builder()
+            .initial_max_slice_len(n.max(1))
+            .create()
+            .map_err(|e| format!("cannot create the frame publisher: {e:?}"))?;
+        let child = std::process::Command::new(recorder_bin)
+            .args(["--run", run.as_str(), "--out"])
+            .arg(out)
+            .args(["--rate-hz", &opts.rate_hz.to_string()])
+            .stdin(std::process::Stdio::null())
+            .spawn()
+            .map_err(|e| {
+                format!(
+                    "cannot start the recorder ({}): {e}",
+                    recorder_bin.display()
+                )
+            })?;
+        let mut me = Self {
+            publisher,
+            child: Some(child),
+            run: run.clone(),
+            _node: node,
+        };
+        let deadline = std::time::Instant::now() + timeout;
+        while svc.dynamic_config().number_of_subscribers() == 0 {
+            if let Some(c) = me.child.as_mut()
+                && let Ok(Some(status)) = c.try_wait()
+            {
+                me.child = None;
+                return Err(format!("the recorder exited during start-up ({status})"));
+            }
+            if std::time::Instant::now() > deadline {
+                return Err(format!("the recorder did not attach within {timeout:?}"));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        // Connect to the subscriber now rather than on the first send.
+        let _ = iceoryx2::port::update_connections::UpdateConnections::update_connections(
+            &me.publisher,
+        );
+        Ok(me)
+    }
+
+    /// Waits for the recorder to write its last chunk and exit; its report goes into the
+    /// summary.
+    pub fn finish(&mut self, timeout: std::time::Duration) -> Option<RecorderReport> {
+        let mut child = self.child.take()?;
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            match child.try_wait() {
+                Ok(Some(_)) => break,
+                Ok(None) if std::time::Instant::now() < deadline => {
+                    std::thread::sleep(std::time::Duration::from_millis(5))
+                }
+                _ => {
+                    // SIGTERM lets it finish the file.
+                    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+                    let _ = child.wait();
+                    break;
+                }
+            }
+        }
+        let text = std::fs::read_to_string(shared_types::services::recorder_report_file(&self.run))
+            .ok()?;
+        serde_json::from_str(&text).ok()
+    }
+}
+
+impl FrameSink for ProcessRecording {
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String> {
+        let mut s = self
+            .publisher
+            .loan_slice_uninit(robots.len())
+            .map_err(|e| format!("frame loan: {e:?}"))?;
+        *s.user_header_mut() = *header;
+        let s = s.write_from_slice(robots);
+        s.send().map_err(|e| format!("frame send: {e:?}"))?;
+        Ok(())
+    }
+}
+
+impl Drop for ProcessRecording {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
+            let _ = c.wait();
+        }
+    }
+}
