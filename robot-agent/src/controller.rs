@@ -3,8 +3,10 @@
 use crate::follow_wall::FollowWall;
 use crate::tasks::AvoidTask;
 use crate::vector::{V2, saturate, to_point, to_vec};
-use crate::{go_to_goal::go_to_goal, modified_nsb::modified_nsb, nsb::nsb};
-use shared_types::{AgentConfig, Command, ControllerKind, ControllerParams, Mode, Point2, Sensing};
+use crate::{go_to_goal::go_to_goal, modified_nsb::modified_nsb, nsb::nsb, robust_nsb::robust_nsb};
+use shared_types::{
+    AgentConfig, Command, ControllerKind, ControllerParams, MAX_NEIGHBOURS, Mode, Point2, Sensing,
+};
 
 /// What a robot perceives, in the form the control laws use: derived from its sensing and
 /// its goal only.
@@ -16,6 +18,8 @@ pub struct Perception {
     pub obstacle: Option<AvoidTask>,
     /// Nearest robot within the sensing range.
     pub neighbour: Option<AvoidTask>,
+    /// Every sensed robot, nearest first (`neighbour` is the first).
+    pub neighbours: [Option<AvoidTask>; MAX_NEIGHBOURS],
 }
 
 impl Perception {
@@ -25,14 +29,16 @@ impl Perception {
             r: to_vec(o.normal),
             distance: o.distance,
         });
-        let neighbour = sensing
-            .nearest_neighbour()
-            .map(|p| AvoidTask::from_robot(x, to_vec(p), config.robot_id));
+        let mut neighbours = [None; MAX_NEIGHBOURS];
+        for (slot, p) in neighbours.iter_mut().zip(sensing.neighbours()) {
+            *slot = Some(AvoidTask::from_robot(x, to_vec(*p), config.robot_id));
+        }
         Self {
             x,
             goal: to_vec(config.goal),
             obstacle,
-            neighbour,
+            neighbour: neighbours[0],
+            neighbours,
         }
     }
 
@@ -81,6 +87,10 @@ pub fn decide(
         }
         ControllerKind::ModifiedNsb => {
             let (v, m, follow) = modified_nsb(params, &p, state.follow);
+            (v, m, ControllerState { follow })
+        }
+        ControllerKind::RobustNsb => {
+            let (v, m, follow) = robust_nsb(params, &p, state.follow);
             (v, m, ControllerState { follow })
         }
     };

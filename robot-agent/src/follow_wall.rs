@@ -39,7 +39,7 @@ impl Turn {
         }
     }
 
-    fn tangent(self, r: V2) -> V2 {
+    pub(crate) fn tangent(self, r: V2) -> V2 {
         match self {
             Turn::Clockwise => rot_cw(r),
             Turn::CounterClockwise => rot_ccw(r),

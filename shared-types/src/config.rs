@@ -12,13 +12,16 @@ pub enum ControllerKind {
     /// The paper's modified NSB with follow-wall (Section 5).
     #[default]
     ModifiedNsb = 2,
+    /// This project's variant of modified NSB that survives the paper rule's failure modes.
+    RobustNsb = 3,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 3] = [
+    pub const ALL: [ControllerKind; 4] = [
         ControllerKind::GoToGoal,
         ControllerKind::Nsb,
         ControllerKind::ModifiedNsb,
+        ControllerKind::RobustNsb,
     ];
 
     pub const fn name(self) -> &'static str {
@@ -26,6 +29,7 @@ impl ControllerKind {
             ControllerKind::GoToGoal => "go-to-goal",
             ControllerKind::Nsb => "nsb",
             ControllerKind::ModifiedNsb => "modified-nsb",
+            ControllerKind::RobustNsb => "robust-nsb",
         }
     }
 

@@ -230,6 +230,63 @@ fn sibling(name: &str) -> Option<PathBuf> {
         .and_then(|e| e.parent().map(|d| d.join(name)))
 }
 
+/// `world-server maps`.
+pub fn maps(count: u64, seed: u64, out: &Path) -> Result<u8, CliError> {
+    if count == 0 || count > 100_000 {
+        return Err(CliError::BadInput(format!(
+            "--count must be 1 to 100000, got {count}"
+        )));
+    }
+    let files = crate::maps::write_maps(count, seed, out)
+        .map_err(|e| CliError::Failed(format!("cannot write maps into {}: {e}", out.display())))?;
+    println!(
+        "wrote {} maps (seed {seed}) into {}",
+        files.len(),
+        out.display()
+    );
+    Ok(0)
+}
+
+/// `world-server benchmark`.
+pub fn benchmark(
+    dir: &Path,
+    variants: &[String],
+    duration: Option<f64>,
+    jobs: Option<usize>,
+    out: Option<&Path>,
+    quiet: bool,
+) -> Result<u8, CliError> {
+    use crate::benchmark::{Variant, load_maps, rows, run_benchmark, table, write_outputs};
+    let variants = variants
+        .iter()
+        .map(|v| Variant::parse(v))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(CliError::BadInput)?;
+    if let Some(d) = duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(CliError::BadInput(format!(
+            "--duration must be a positive number, got {d}"
+        )));
+    }
+    let maps = load_maps(dir).map_err(CliError::BadInput)?;
+    let jobs = jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get()))
+        .max(1);
+    let results = run_benchmark(&maps, &variants, duration, jobs, !quiet);
+    let rows = rows(&results, &variants);
+    let out = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| dir.join("benchmark"));
+    write_outputs(&out, &results, &rows).map_err(CliError::Failed)?;
+    print!("{}", table(&rows));
+    println!(
+        "\nwrote benchmark.csv, .json, .md and .svg into {}",
+        out.display()
+    );
+    Ok(0)
+}
+
 /// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder.
 pub fn clean() -> Result<u8, CliError> {
     let swept = runs::sweep_stale();

@@ -6,10 +6,12 @@
 //! and [`digest`] measure; [`transport`] is the seam to the agents; [`run`] ties them
 //! together and [`report`] shows it.
 
+pub mod benchmark;
 pub mod cli;
 pub mod digest;
 pub mod geometry;
 pub mod grid;
+pub mod maps;
 pub mod metrics;
 pub mod record;
 pub mod report;

@@ -24,6 +24,43 @@ enum Command {
     /// Exit codes: 0 the run finished (whatever the robots did), 2 bad input, 1 the run could
     /// not be carried out, 130/143 stopped by SIGINT/SIGTERM (summary still written).
     Run(RunArgs),
+    /// Write seeded random benchmark maps (scenario files with explicit robot positions).
+    Maps {
+        /// How many maps.
+        #[arg(long, default_value_t = 50)]
+        count: u64,
+        /// Seed of the map set: the same seed writes the same files, byte for byte.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Folder to write `map-NNN.toml` into.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Run every map of a folder with every controller variant (in-process) and report how
+    /// often each brings every robot in without contact, and how the others fail.
+    Benchmark {
+        /// Folder of scenario files (see `maps`).
+        dir: PathBuf,
+        /// Variants as `kind` or `kind:circulation`, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "nsb,modified-nsb:paper,modified-nsb:clockwise,robust-nsb"
+        )]
+        variants: Vec<String>,
+        /// Simulated seconds per run [default: each map's duration].
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Runs at once [default: the number of cores].
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Folder for benchmark.csv, .json, .md and .svg [default: DIR/benchmark].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Remove the shared memory and run folders that crashed runs left behind (runs of live
     /// servers are left alone).
     Clean,
@@ -102,6 +139,7 @@ enum ControllerArg {
     GoToGoal,
     Nsb,
     ModifiedNsb,
+    RobustNsb,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug)]
@@ -129,6 +167,15 @@ fn main() -> ExitCode {
     let result = match args.command {
         Command::Check { scenario } => cli::check(&scenario),
         Command::Clean => cli::clean(),
+        Command::Maps { count, seed, out } => cli::maps(count, seed, &out),
+        Command::Benchmark {
+            dir,
+            variants,
+            duration,
+            jobs,
+            out,
+            quiet,
+        } => cli::benchmark(&dir, &variants, duration, jobs, out.as_deref(), quiet),
         Command::Run(a) => {
             let stop = Arc::new(AtomicBool::new(false));
             let signal = cli::install_stop_handler(&stop);
@@ -150,6 +197,7 @@ fn main() -> ExitCode {
                         ControllerArg::GoToGoal => ControllerKind::GoToGoal,
                         ControllerArg::Nsb => ControllerKind::Nsb,
                         ControllerArg::ModifiedNsb => ControllerKind::ModifiedNsb,
+                        ControllerArg::RobustNsb => ControllerKind::RobustNsb,
                     }),
                     circulation: a.circulation.map(|c| match c {
                         CirculationArg::Paper => Circulation::Paper,

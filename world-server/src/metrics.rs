@@ -20,6 +20,8 @@ pub struct Metrics {
     pub mode_ticks: Vec<ModeCounts>,
     pub missed: Vec<u64>,
     pub refused: Vec<u64>,
+    /// The mode each robot's last command was applied in.
+    pub last_mode: Vec<Mode>,
     /// Sim time since which every robot has been within the reach radius.
     consensus_since: Option<f64>,
     pub reached_now: usize,
@@ -43,6 +45,7 @@ impl Metrics {
             mode_ticks: vec![ModeCounts::default(); n],
             missed: vec![0; n],
             refused: vec![0; n],
+            last_mode: vec![Mode::GoToGoal; n],
             consensus_since: None,
             reached_now: 0,
             last: positions.to_vec(),
@@ -84,6 +87,10 @@ impl Metrics {
 
     /// Records what the world made of robot `i`'s command.
     pub fn command(&mut self, i: usize, applied: Applied) {
+        self.last_mode[i] = match applied {
+            Applied::Ok(mode) => mode,
+            _ => Mode::Missed,
+        };
         match applied {
             Applied::Ok(mode) => self.mode_ticks[i].add(mode),
             Applied::Missed => {

@@ -328,6 +328,8 @@ pub fn run_with_link(
                     .collect(),
                 missed_commands: metrics.missed[i],
                 refused_commands: metrics.refused[i],
+                final_mode: metrics.last_mode[i].name().into(),
+                final_speed: world.velocities[i].norm(),
                 agent_down: downs[i],
                 agent_restarts: ups[i],
                 staleness: realtime.then(|| staleness.robot(i)),

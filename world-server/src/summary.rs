@@ -33,6 +33,10 @@ pub struct RobotSummary {
     pub missed_commands: u64,
     /// Of the missed commands, those that arrived but were refused (NaN, infinite, malformed).
     pub refused_commands: u64,
+    /// The mode of the last tick and the speed last applied: how a robot that did not
+    /// arrive ended (stopped at a wall, crawling in a convoy, ...).
+    pub final_mode: String,
+    pub final_speed: f64,
     /// Times this robot's agent process went down.
     pub agent_down: u64,
     /// Times a restarted agent joined for this robot.

@@ -1,0 +1,288 @@
+//! `robust-nsb`: this project's variant of the modified NSB, built to get through the failure
+//! modes the paper's rule shows (`shared/spec/controllers.md`, and this project's map
+//! benchmark). Every rule uses only the robot's own sensing and state.
+//!
+//! Differences from `modified-nsb` (which stays as the paper wrote it, for reproduction):
+//!
+//! 1. **One circulation for everyone.** `circulation = "paper"` becomes clockwise, so robots
+//!    meeting a face on both sides of their goal line turn the same way (no head-on deadlock).
+//! 2. **Every close robot repels**, not only the nearest: `u_rep = sum_j u_OA(p_j)` over the
+//!    sensed robots within `d`, so a robot squeezed between two others is not pushed into
+//!    the second by avoiding the first.
+//! 3. **One-sided robot priority** (mode 4), like the obstacle's: the goal velocity is
+//!    projected onto the nearest robot's null space only when it points towards that robot.
+//!    A robot with a neighbour *behind* it keeps going, so a line of robots facing the goal
+//!    moves instead of stalling on the `d` boundary (a convoy frozen by its last member).
+//! 4. **Sidestep in the circulation's sense** (mode 4): when the goal lies straight behind the
+//!    nearest robot, so that projection removes most of the goal velocity, a tangential term
+//!    `k_fw / 2 * R(circulation) r` lets the robot pass instead of crawling behind it. Off
+//!    within `4 d` of the goal, where robots gather.
+//! 5. **Yield on the wall** (modes 2-3): a robot slows its follow-wall speed down behind a
+//!    robot ahead of it along the wall, instead of pushing into it along the tangent (the
+//!    repulsion is projected onto the tangent there and can be too weak).
+//! 6. **Bodies first on the wall**: a robot closer than `0.75 d` is avoided in full, not only
+//!    along the tangent; in a cup's inner corner the tangent projection can leave two
+//!    followers nothing to separate them with.
+//! 7. The one-sided obstacle priority outside follow-wall is kept from the restatement.
+
+use crate::controller::Perception;
+use crate::follow_wall::{FollowWall, Turn};
+use crate::tasks::AvoidTask;
+use crate::vector::{V2, rot_ccw, rot_cw};
+use shared_types::{Circulation, ControllerParams, Mode};
+
+/// Share of the goal velocity below which a robot counts as blocked by its neighbour.
+const BLOCKED: f64 = 0.3;
+/// Closer than this share of `d`, another robot is avoided in full even along a wall.
+const BODIES_FIRST: f64 = 0.75;
+
+pub fn robust_nsb(
+    params: &ControllerParams,
+    p: &Perception,
+    follow: Option<FollowWall>,
+) -> (V2, Mode, Option<FollowWall>) {
+    let d = params.safe_distance;
+    let rule = match params.circulation {
+        Circulation::Paper => Circulation::Clockwise,
+        c => c,
+    };
+    let turn = if rule == Circulation::Clockwise {
+        Turn::Clockwise
+    } else {
+        Turn::CounterClockwise
+    };
+    let gtg = p.u_gtg(params);
+    let dist_to_goal = p.dist_to_goal();
+    let close = || p.neighbours.iter().flatten().filter(|t| t.is_active(d));
+    let u_rep: V2 = close().map(|t| t.velocity(params.lambda_ob, d)).sum();
+    let nearest = close().next().copied();
+
+    let follow = match (follow, p.obstacle) {
+        (Some(_), None) => None,
+        (Some(f), Some(wall)) if f.may_leave(&wall, gtg, dist_to_goal) => None,
+        (Some(f), Some(_)) => Some(f),
+        (None, Some(wall)) if FollowWall::should_enter(&wall, d, gtg) => {
+            Some(FollowWall::start(rule, &wall, gtg, dist_to_goal))
+        }
+        (None, _) => None,
+    };
+
+    if let (Some(f), Some(wall)) = (follow, p.obstacle) {
+        let tangent = f.turn.tangent(wall.r);
+        // A robot ahead along the wall: the direction from it to us points backwards.
+        let ahead = close()
+            .filter(|t| t.r.dot(&tangent) < -0.5)
+            .map(|t| t.distance)
+            .fold(f64::INFINITY, f64::min);
+        let yield_factor = ((ahead - 0.5 * d) / (0.5 * d)).clamp(0.0, 1.0);
+        let u_fw = tangent * (params.k_fw * yield_factor) + wall.velocity(params.lambda_ob, d);
+        return match nearest {
+            // Bodies first: a robot about to touch is avoided in full, not only along the wall.
+            Some(nb) if nb.distance < BODIES_FIRST * d => {
+                (u_fw + u_rep, Mode::FollowWallAvoidRobot, follow)
+            }
+            Some(_) => (
+                u_fw + wall.project(u_rep),
+                Mode::FollowWallAvoidRobot,
+                follow,
+            ),
+            None => (u_fw, Mode::FollowWall, follow),
+        };
+    }
+
+    let (v_mode, robot_near) = match nearest {
+        Some(nb) => (
+            u_rep + goal_past(params, &nb, gtg, dist_to_goal, turn),
+            true,
+        ),
+        None => (gtg, false),
+    };
+    match p.obstacle.filter(|t| t.is_active(d)) {
+        Some(ob) => {
+            let u_oa = ob.velocity(params.lambda_ob, d);
+            let v = if ob.r.dot(&v_mode) < 0.0 {
+                u_oa + ob.project(v_mode)
+            } else {
+                u_oa + v_mode
+            };
+            (
+                v,
+                if robot_near {
+                    Mode::AvoidObstacleRobot
+                } else {
+                    Mode::AvoidObstacle
+                },
+                None,
+            )
+        }
+        None => (
+            v_mode,
+            if robot_near {
+                Mode::AvoidRobot
+            } else {
+                Mode::GoToGoal
+            },
+            None,
+        ),
+    }
+}
+
+/// The goal velocity next to robot `nb`: projected only when it points towards `nb`, with a
+/// sidestep when that leaves too little of it.
+fn goal_past(
+    params: &ControllerParams,
+    nb: &AvoidTask,
+    gtg: V2,
+    dist_to_goal: f64,
+    turn: Turn,
+) -> V2 {
+    if nb.r.dot(&gtg) >= 0.0 {
+        return gtg;
+    }
+    let projected = nb.project(gtg);
+    let far_from_goal = dist_to_goal > 4.0 * params.safe_distance;
+    if far_from_goal && projected.norm() < BLOCKED * gtg.norm() {
+        let side = match turn {
+            Turn::Clockwise => rot_cw(nb.r),
+            Turn::CounterClockwise => rot_ccw(nb.r),
+        };
+        projected + side * (0.5 * params.k_fw)
+    } else {
+        projected
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::{ControllerState, decide};
+    use shared_types::{
+        AgentConfig, ControllerKind, MAX_NEIGHBOURS, Point2, SensedObstacle, Sensing,
+    };
+
+    fn cfg(goal: Point2) -> AgentConfig {
+        AgentConfig {
+            robot_id: 0,
+            _reserved: 0,
+            goal,
+            params: ControllerParams {
+                kind: ControllerKind::RobustNsb,
+                ..ControllerParams::default()
+            },
+        }
+    }
+
+    fn sensing(x: Point2, neighbours: &[Point2]) -> Sensing {
+        let mut s = Sensing {
+            position: x,
+            ..Sensing::default()
+        };
+        for (slot, n) in s
+            .neighbours
+            .iter_mut()
+            .zip(neighbours.iter().take(MAX_NEIGHBOURS))
+        {
+            *slot = *n;
+        }
+        s.neighbour_count = neighbours.len() as u32;
+        s
+    }
+
+    fn run(kind: ControllerKind, s: &Sensing, goal: Point2) -> (Point2, Mode) {
+        let mut c = cfg(goal);
+        c.params.kind = kind;
+        let (d, _) = decide(&c, &ControllerState::default(), s);
+        (d.velocity, d.mode)
+    }
+
+    #[test]
+    fn a_robot_behind_does_not_hold_the_front_robot() {
+        // Goal ahead (+x), a robot 1.9 behind: modified NSB projects the goal velocity out.
+        let s = sensing(Point2::new(10.0, 0.0), &[Point2::new(8.1, 0.0)]);
+        let goal = Point2::new(50.0, 0.0);
+        let (v_paper, _) = run(ControllerKind::ModifiedNsb, &s, goal);
+        assert!(v_paper.x < 1.0, "modified NSB crawls: {v_paper:?}");
+        let (v, mode) = run(ControllerKind::RobustNsb, &s, goal);
+        assert_eq!(mode, Mode::AvoidRobot);
+        assert!(v.x > 2.9, "robust keeps going: {v:?}");
+    }
+
+    #[test]
+    fn a_blocked_robot_sidesteps_with_the_circulation() {
+        // The goal straight behind a robot 1.9 ahead: pass it clockwise, as around an
+        // obstacle (coming from the west, clockwise around it is north).
+        let s = sensing(Point2::new(10.0, 0.0), &[Point2::new(11.9, 0.0)]);
+        let (v, _) = run(ControllerKind::RobustNsb, &s, Point2::new(50.0, 0.0));
+        assert!(v.y > 0.5, "sidestep: {v:?}");
+        let (v_paper, _) = run(ControllerKind::ModifiedNsb, &s, Point2::new(50.0, 0.0));
+        assert!(
+            v_paper.y.abs() < 1e-9,
+            "modified NSB has no sidestep: {v_paper:?}"
+        );
+    }
+
+    #[test]
+    fn every_close_robot_repels() {
+        // Two robots on either side, the nearer on the left: the right one still pushes.
+        let s = sensing(
+            Point2::new(0.0, 0.0),
+            &[Point2::new(0.0, 1.2), Point2::new(0.0, -1.3)],
+        );
+        let (v, _) = run(ControllerKind::RobustNsb, &s, Point2::new(0.0, 0.0));
+        let (v_paper, _) = run(ControllerKind::ModifiedNsb, &s, Point2::new(0.0, 0.0));
+        assert!(
+            v.y.abs() < v_paper.y.abs(),
+            "opposing pushes cancel: {v:?} vs {v_paper:?}"
+        );
+    }
+
+    #[test]
+    fn a_follower_yields_to_the_robot_ahead_on_the_wall() {
+        // Following a top face clockwise (+x) with a robot 1.1 ahead on the wall.
+        let mut s = sensing(Point2::new(40.0, 62.0), &[Point2::new(41.1, 62.0)]);
+        s.has_obstacle = 1;
+        s.obstacle = SensedObstacle {
+            point: Point2::new(40.0, 60.0),
+            normal: Point2::new(0.0, 1.0),
+            distance: 2.0,
+        };
+        let c = cfg(Point2::new(40.0, 20.0));
+        let state = ControllerState {
+            follow: Some(FollowWall {
+                turn: Turn::Clockwise,
+                chi: 42.0,
+            }),
+        };
+        let (d, _) = decide(&c, &state, &s);
+        assert!(
+            d.velocity.x < 0.5,
+            "slows down instead of pushing into it: {:?}",
+            d.velocity
+        );
+        let mut paper = c;
+        paper.params.kind = ControllerKind::ModifiedNsb;
+        let (dp, _) = decide(&paper, &state, &s);
+        assert!(dp.velocity.x > d.velocity.x);
+    }
+
+    #[test]
+    fn the_paper_setting_means_one_shared_clockwise_rule() {
+        // At a top face left of the goal line the paper rule turns clockwise, right of it
+        // counter-clockwise; robust turns clockwise on both sides.
+        for x in [38.0, 42.0] {
+            let mut s = sensing(Point2::new(x, 61.9), &[]);
+            s.has_obstacle = 1;
+            s.obstacle = SensedObstacle {
+                point: Point2::new(x, 60.0),
+                normal: Point2::new(0.0, 1.0),
+                distance: 1.9,
+            };
+            let (_, next) = decide(
+                &cfg(Point2::new(40.0, 20.0)),
+                &ControllerState::default(),
+                &s,
+            );
+            assert_eq!(next.follow.unwrap().turn, Turn::Clockwise, "x = {x}");
+        }
+    }
+}

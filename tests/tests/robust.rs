@@ -1,0 +1,214 @@
+//! The map benchmark and the robust variant: maps are reproducible, the benchmark's table
+//! has its structure, and for each failure mode of the paper's rule a small case that
+//! `robust-nsb` gets through.
+
+use rendezvous_tests::{Scratch, bin, load, run_in_process};
+use serde_json::Value;
+use shared_types::{Circulation, ControllerKind};
+use std::process::Command;
+use world_server::benchmark::Outcome;
+use world_server::scenario::Overrides;
+use world_server::summary::RunSummary;
+
+fn run(name: &str, kind: ControllerKind, circulation: Circulation) -> RunSummary {
+    run_in_process(&load(
+        name,
+        &Overrides {
+            controller: Some(kind),
+            circulation: Some(circulation),
+            ..Overrides::default()
+        },
+    ))
+}
+
+fn assert_all_in(s: &RunSummary) {
+    assert!(
+        s.all_reached,
+        "{} {}: {} of {}",
+        s.scenario, s.controller, s.reached, s.robots
+    );
+    assert_eq!(
+        s.collisions.robot_obstacle + s.collisions.robot_robot,
+        0,
+        "{}: contacts",
+        s.scenario
+    );
+}
+
+#[test]
+fn head_on_deadlock_of_the_paper_rule() {
+    let paper = run(
+        "deadlock-paper-circulation",
+        ControllerKind::ModifiedNsb,
+        Circulation::Paper,
+    );
+    assert_eq!(Outcome::of(&paper), Outcome::Deadlock);
+    assert_all_in(&run(
+        "deadlock-paper-circulation",
+        ControllerKind::RobustNsb,
+        Circulation::Paper,
+    ));
+}
+
+#[test]
+fn frozen_convoy_behind_the_last_robot() {
+    for rule in [Circulation::Paper, Circulation::Clockwise] {
+        let m = run("failure-frozen-convoy", ControllerKind::ModifiedNsb, rule);
+        assert_eq!(m.reached, 0);
+        assert_eq!(
+            Outcome::of(&m),
+            Outcome::Stall,
+            "every robot stopped on the d boundary"
+        );
+    }
+    assert_all_in(&run(
+        "failure-frozen-convoy",
+        ControllerKind::RobustNsb,
+        Circulation::Paper,
+    ));
+}
+
+#[test]
+fn squeezed_robots_touch_when_only_the_nearest_repels() {
+    for rule in [Circulation::Paper, Circulation::Clockwise] {
+        let m = run("failure-squeeze-contact", ControllerKind::ModifiedNsb, rule);
+        assert_eq!(Outcome::of(&m), Outcome::Contact);
+    }
+    let r = run(
+        "failure-squeeze-contact",
+        ControllerKind::RobustNsb,
+        Circulation::Paper,
+    );
+    assert_all_in(&r);
+    assert!(r.min_robot_distance.unwrap() > 1.0, "bodies stay apart");
+}
+
+#[test]
+fn robust_brings_every_paper_scenario_in() {
+    for name in [
+        "fig6-modified-single",
+        "fig7-modified-swarm",
+        "fig8-modified-concave",
+        "sec7-comparison",
+    ] {
+        assert_all_in(&run(name, ControllerKind::RobustNsb, Circulation::Paper));
+    }
+}
+
+#[test]
+fn maps_are_the_same_files_for_the_same_seed() {
+    let dir = Scratch::new("maps");
+    let write = |sub: &str, seed: &str| {
+        let out = dir.path(sub);
+        let o = Command::new(bin("world-server"))
+            .args([
+                "maps",
+                "--count",
+                "6",
+                "--seed",
+                seed,
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&out)
+            .unwrap()
+            .flatten()
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        files.sort();
+        files
+    };
+    let (a, b, c) = (write("a", "1"), write("b", "1"), write("c", "2"));
+    assert_eq!(a.len(), 6);
+    assert_eq!(a, b, "same seed, same bytes");
+    assert_ne!(a, c);
+    for (name, text) in &a {
+        let s = world_server::scenario::Scenario::parse(
+            std::str::from_utf8(text).unwrap(),
+            std::path::Path::new(name),
+            &Overrides::default(),
+        )
+        .unwrap();
+        assert_eq!(s.positions.len(), 10);
+        assert!((1..=3).contains(&s.obstacles.len()));
+    }
+}
+
+#[test]
+fn a_five_map_benchmark_reports_every_variant() {
+    let dir = Scratch::new("bench");
+    let maps = dir.path("maps");
+    let o = Command::new(bin("world-server"))
+        .args([
+            "maps",
+            "--count",
+            "5",
+            "--seed",
+            "1",
+            "--out",
+            maps.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let out = dir.path("out");
+    let o = Command::new(bin("world-server"))
+        .args([
+            "benchmark",
+            maps.to_str().unwrap(),
+            "--quiet",
+            "--jobs",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.starts_with("| variant | maps with every robot in, no contact | contacts | median time to consensus | failures |"), "{table}");
+    for v in [
+        "| nsb |",
+        "| modified-nsb:paper |",
+        "| modified-nsb:clockwise |",
+        "| robust-nsb |",
+    ] {
+        assert!(table.contains(v), "{v} missing:\n{table}");
+    }
+    let csv = std::fs::read_to_string(out.join("benchmark.csv")).unwrap();
+    assert!(csv.starts_with(
+        "map,variant,outcome,reached,robots,contacts,time_to_consensus,min_robot_distance\n"
+    ));
+    assert_eq!(csv.lines().count(), 1 + 5 * 4);
+    assert!(
+        std::fs::read_to_string(out.join("benchmark.svg"))
+            .unwrap()
+            .starts_with("<svg")
+    );
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("benchmark.json")).unwrap())
+            .unwrap();
+    let success = |name: &str| {
+        json["variants"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|v| v["variant"] == name)
+            .unwrap()["success"]
+            .as_u64()
+            .unwrap()
+    };
+    assert!(
+        success("robust-nsb") >= success("modified-nsb:paper"),
+        "robust does at least as well as the paper's rule"
+    );
+    assert_eq!(success("robust-nsb"), 5);
+}

@@ -1,0 +1,384 @@
+//! `world-server benchmark DIR`: every map with every controller variant, in-process, and a
+//! table per variant of how often all robots arrive without contact, and how the others fail.
+
+use crate::run::{AgentsMode, RunOptions, Silent, Timing, run};
+use crate::scenario::{Overrides, Scenario};
+use crate::summary::RunSummary;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+use shared_types::{Circulation, ControllerKind};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// A controller with its circulation rule, named `kind` or `kind:circulation`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Variant {
+    pub kind: ControllerKind,
+    pub circulation: Circulation,
+}
+
+impl Variant {
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (k, c) = s.split_once(':').unwrap_or((s, "paper"));
+        let kind = ControllerKind::from_name(k)
+            .ok_or_else(|| format!("unknown controller {k:?} in variant {s:?}"))?;
+        let circulation = Circulation::from_name(c)
+            .ok_or_else(|| format!("unknown circulation {c:?} in variant {s:?}"))?;
+        Ok(Self { kind, circulation })
+    }
+
+    pub fn label(&self) -> String {
+        match (self.kind, self.circulation) {
+            (ControllerKind::ModifiedNsb, c) => format!("{}:{}", self.kind.name(), c.name()),
+            // Its `paper` setting means the shared clockwise rule.
+            (ControllerKind::RobustNsb, Circulation::Paper) => self.kind.name().to_string(),
+            (ControllerKind::RobustNsb, c) => format!("{}:{}", self.kind.name(), c.name()),
+            (k, _) => k.name().to_string(),
+        }
+    }
+}
+
+/// How a map's run went.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Outcome {
+    /// Every robot arrived, no contact.
+    Success,
+    /// Bodies touched an obstacle or each other.
+    Contact,
+    /// Robots stopped facing each other along a wall (follow-wall with a robot in the way).
+    Deadlock,
+    /// A robot stopped short of the goal (at a wall, at the point of complete conflict).
+    Stall,
+    /// Robots still crawling behind each other in avoid-robot mode.
+    Convoy,
+    /// Still moving when time ran out.
+    Timeout,
+}
+
+impl Outcome {
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Success => "success",
+            Outcome::Contact => "contact",
+            Outcome::Deadlock => "deadlock",
+            Outcome::Stall => "stall",
+            Outcome::Convoy => "convoy",
+            Outcome::Timeout => "timeout",
+        }
+    }
+
+    /// Classifies a run from its summary: contacts first, then how the robots that did not
+    /// arrive ended.
+    pub fn of(s: &RunSummary) -> Outcome {
+        if s.collisions.robot_obstacle + s.collisions.robot_robot > 0 {
+            return Outcome::Contact;
+        }
+        if s.all_reached {
+            return Outcome::Success;
+        }
+        let out: Vec<_> = s.per_robot.iter().filter(|r| !r.reached).collect();
+        let stopped = |r: &&crate::summary::RobotSummary| r.final_speed < 0.2;
+        if out
+            .iter()
+            .any(|r| stopped(r) && r.final_mode == "follow-wall-avoid-robot")
+        {
+            Outcome::Deadlock
+        } else if out.iter().any(stopped) {
+            Outcome::Stall
+        } else if out
+            .iter()
+            .any(|r| r.final_mode == "avoid-robot" || r.final_mode == "avoid-obstacle-robot")
+        {
+            Outcome::Convoy
+        } else {
+            Outcome::Timeout
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MapResult {
+    pub map: String,
+    pub variant: String,
+    pub outcome: Outcome,
+    pub reached: usize,
+    pub robots: usize,
+    pub contacts: u64,
+    pub time_to_consensus: Option<f64>,
+    pub min_robot_distance: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct VariantRow {
+    pub variant: String,
+    pub maps: usize,
+    pub success: usize,
+    pub success_share: f64,
+    pub contacts: u64,
+    pub median_time_to_consensus: Option<f64>,
+    pub failures: Vec<(String, String)>,
+}
+
+/// The scenario files of a map folder, sorted.
+pub fn map_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// Runs every map with every variant on `jobs` threads.
+pub fn run_benchmark(
+    maps: &[Scenario],
+    variants: &[Variant],
+    duration: Option<f64>,
+    jobs: usize,
+    progress: bool,
+) -> Vec<MapResult> {
+    let tasks: Vec<(usize, usize)> = (0..variants.len())
+        .flat_map(|v| (0..maps.len()).map(move |m| (v, m)))
+        .collect();
+    let results: Mutex<Vec<Option<MapResult>>> = Mutex::new(vec![None; tasks.len()]);
+    let next = AtomicUsize::new(0);
+    let bar = ProgressBar::with_draw_target(
+        Some(tasks.len() as u64),
+        if progress {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        },
+    );
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30.cyan/blue} {pos}/{len} runs  {msg}  eta {eta}")
+            .expect("static template"),
+    );
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(v, m)) = tasks.get(k) else { break };
+                    let mut sc = maps[m].clone();
+                    sc.controller.kind = variants[v].kind;
+                    sc.controller.circulation = variants[v].circulation;
+                    if let Some(d) = duration {
+                        sc.duration = d;
+                    }
+                    let opts = RunOptions {
+                        agents: AgentsMode::InProcess,
+                        timing: Timing::Lockstep,
+                        process: None,
+                        record: None,
+                        stop: None,
+                    };
+                    let s = run(&sc, &opts, &mut Silent).expect("in-process runs cannot fail");
+                    let r = MapResult {
+                        map: sc.name.clone(),
+                        variant: variants[v].label(),
+                        outcome: Outcome::of(&s),
+                        reached: s.reached,
+                        robots: s.robots,
+                        contacts: s.collisions.robot_obstacle + s.collisions.robot_robot,
+                        time_to_consensus: s.time_to_consensus,
+                        min_robot_distance: s.min_robot_distance,
+                    };
+                    bar.set_message(format!("{} {}", r.variant, r.map));
+                    bar.inc(1);
+                    results.lock().expect("no panics hold the lock")[k] = Some(r);
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    results
+        .into_inner()
+        .expect("no panics hold the lock")
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+pub fn rows(results: &[MapResult], variants: &[Variant]) -> Vec<VariantRow> {
+    variants
+        .iter()
+        .map(|v| {
+            let label = v.label();
+            let mine: Vec<&MapResult> = results.iter().filter(|r| r.variant == label).collect();
+            let success = mine
+                .iter()
+                .filter(|r| r.outcome == Outcome::Success)
+                .count();
+            VariantRow {
+                variant: label,
+                maps: mine.len(),
+                success,
+                success_share: if mine.is_empty() {
+                    0.0
+                } else {
+                    success as f64 / mine.len() as f64
+                },
+                contacts: mine.iter().map(|r| r.contacts).sum(),
+                median_time_to_consensus: median(
+                    mine.iter()
+                        .filter(|r| r.outcome == Outcome::Success)
+                        .filter_map(|r| r.time_to_consensus)
+                        .collect(),
+                ),
+                failures: mine
+                    .iter()
+                    .filter(|r| r.outcome != Outcome::Success)
+                    .map(|r| (r.map.clone(), r.outcome.name().to_string()))
+                    .collect(),
+            }
+        })
+        .collect()
+}
+
+/// The table printed at the end (also README's benchmark table).
+pub fn table(rows: &[VariantRow]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| variant | maps with every robot in, no contact | contacts | median time to consensus | failures |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|");
+    for r in rows {
+        let fails = if r.failures.is_empty() {
+            "-".to_string()
+        } else {
+            let mut by: std::collections::BTreeMap<&str, Vec<&str>> = Default::default();
+            for (m, o) in &r.failures {
+                by.entry(o.as_str()).or_default().push(m.as_str());
+            }
+            by.iter()
+                .map(|(o, ms)| format!("{o} {}: {}", ms.len(), ms.join(" ")))
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {}/{} ({:.0}%) | {} | {} | {} |",
+            r.variant,
+            r.success,
+            r.maps,
+            100.0 * r.success_share,
+            r.contacts,
+            r.median_time_to_consensus
+                .map_or("-".into(), |t| format!("{t:.1} s")),
+            fails
+        );
+    }
+    s
+}
+
+/// A bar chart of success shares per variant.
+pub fn bar_chart(rows: &[VariantRow], path: &Path) -> Result<(), String> {
+    use plotters::prelude::*;
+    let root = SVGBackend::new(path, (720, 120 + 60 * rows.len() as u32)).into_drawing_area();
+    let e = |e: DrawingAreaErrorKind<_>| format!("{e:?}");
+    root.fill(&WHITE).map_err(e)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Maps with every robot in and no contact",
+            ("sans-serif", 18),
+        )
+        .margin(15)
+        .x_label_area_size(30)
+        .y_label_area_size(230)
+        .build_cartesian_2d(0.0..100.0, (0..rows.len()).into_segmented())
+        .map_err(e)?;
+    let labels: Vec<String> = rows.iter().map(|r| r.variant.clone()).collect();
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("% of maps")
+        .y_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(i) => labels.get(*i).cloned().unwrap_or_default(),
+            _ => String::new(),
+        })
+        .draw()
+        .map_err(e)?;
+    chart
+        .draw_series(rows.iter().enumerate().map(|(i, r)| {
+            let mut bar = Rectangle::new(
+                [
+                    (0.0, SegmentValue::Exact(i)),
+                    (100.0 * r.success_share, SegmentValue::Exact(i + 1)),
+                ],
+                RGBColor(70, 130, 180).filled(),
+            );
+            bar.set_margin(8, 8, 0, 0);
+            bar
+        }))
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes `benchmark.csv`, `benchmark.json`, `benchmark.md` and `benchmark.svg` into `dir`.
+pub fn write_outputs(dir: &Path, results: &[MapResult], rows: &[VariantRow]) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    let mut csv = String::from(
+        "map,variant,outcome,reached,robots,contacts,time_to_consensus,min_robot_distance\n",
+    );
+    for r in results {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{}",
+            r.map,
+            r.variant,
+            r.outcome.name(),
+            r.reached,
+            r.robots,
+            r.contacts,
+            r.time_to_consensus.map_or(String::new(), |t| t.to_string()),
+            r.min_robot_distance
+                .map_or(String::new(), |t| t.to_string())
+        );
+    }
+    let w = |name: &str, data: String| {
+        std::fs::write(dir.join(name), data).map_err(|e| format!("{name}: {e}"))
+    };
+    w("benchmark.csv", csv)?;
+    w(
+        "benchmark.json",
+        serde_json::to_string_pretty(&serde_json::json!({ "variants": rows, "runs": results }))
+            .map_err(|e| e.to_string())?,
+    )?;
+    w("benchmark.md", table(rows))?;
+    bar_chart(rows, &dir.join("benchmark.svg"))
+}
+
+/// Loads every map of a folder (the benchmark's input).
+pub fn load_maps(dir: &Path) -> Result<Vec<Scenario>, String> {
+    let files = map_files(dir).map_err(|e| format!("cannot read {}: {e}", dir.display()))?;
+    if files.is_empty() {
+        return Err(format!(
+            "{} holds no scenario files (*.toml); make some with `world-server maps`",
+            dir.display()
+        ));
+    }
+    files
+        .iter()
+        .map(|f| Scenario::load(f, &Overrides::default()).map_err(|e| e.to_string()))
+        .collect()
+}
