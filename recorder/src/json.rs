@@ -21,7 +21,8 @@ pub fn state_schema() -> Value {
                 "mode_id": {"type": "integer"},
                 "distance_to_goal": num,
                 "reached": {"type": "boolean"},
-                "agent_down": {"type": "boolean"}
+                "agent_down": {"type": "boolean"},
+                "dropped": {"type": "boolean"}
             }}}
         }
     })

@@ -13,7 +13,8 @@ use foxglove::Encode;
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
 use serde_json::json;
 use shared_types::frame::{
-    FLAG_AGENT_DOWN, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT, RobotFrame,
+    FLAG_AGENT_DOWN, FLAG_DROPPED, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT,
+    RobotFrame,
 };
 use shared_types::{Mode, Point2};
 use std::collections::{BTreeMap, VecDeque};
@@ -301,6 +302,7 @@ impl Recording {
                     "distance_to_goal": r.sensing.position.distance(c),
                     "reached": r.flags & FLAG_REACHED != 0,
                     "agent_down": r.flags & FLAG_AGENT_DOWN != 0,
+                    "dropped": r.flags & FLAG_DROPPED != 0,
                 })
             })
             .collect();

@@ -10,6 +10,8 @@ pub const FLAG_AGENT_DOWN: u32 = 1;
 pub const FLAG_OBSTACLE_CONTACT: u32 = 2;
 /// `RobotFrame::flags`: within the reach radius of the rendezvous point.
 pub const FLAG_REACHED: u32 = 4;
+/// `RobotFrame::flags`: this tick's command was dropped by fault injection.
+pub const FLAG_DROPPED: u32 = 8;
 /// `RobotFrame::contact_robot` when the body touches no other robot.
 pub const NO_ROBOT: u32 = u32::MAX;
 

@@ -9,6 +9,7 @@
 pub mod benchmark;
 pub mod cli;
 pub mod digest;
+pub mod faults;
 pub mod geometry;
 pub mod grid;
 pub mod maps;

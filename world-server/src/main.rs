@@ -110,6 +110,24 @@ struct RunArgs {
     /// No progress bar and no table.
     #[arg(long)]
     quiet: bool,
+    /// Sensing range of every robot, replacing `robots.sensing_range`.
+    #[arg(long)]
+    sensing_range: Option<f64>,
+    /// Fault: every robot acts on sensing this many ticks old.
+    #[arg(long)]
+    sensing_delay_ticks: Option<u32>,
+    /// Fault: every command is applied this many ticks late.
+    #[arg(long)]
+    command_delay_ticks: Option<u32>,
+    /// Fault (realtime): extra wall-clock delay before a command may be applied, in ms.
+    #[arg(long)]
+    extra_delay_ms: Option<f64>,
+    /// Fault: probability that a command is dropped.
+    #[arg(long)]
+    drop: Option<f64>,
+    /// Fault: standard deviation of Gaussian noise on sensed positions.
+    #[arg(long)]
+    noise: Option<f64>,
     /// Process agents: the robot-agent executable [default: next to world-server].
     #[arg(long)]
     agent_bin: Option<PathBuf>,
@@ -206,6 +224,12 @@ fn main() -> ExitCode {
                     }),
                     duration: a.duration,
                     seed: a.seed,
+                    sensing_range: a.sensing_range,
+                    sensing_delay_ticks: a.sensing_delay_ticks,
+                    command_delay_ticks: a.command_delay_ticks,
+                    extra_delay_ms: a.extra_delay_ms,
+                    drop: a.drop,
+                    noise: a.noise,
                 },
                 agents: match a.agents {
                     AgentsArg::Process => world_server::run::AgentsMode::Process,

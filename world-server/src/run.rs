@@ -1,6 +1,7 @@
 //! The run loop: sense, exchange with the agents, integrate, measure; and its summary.
 
 use crate::digest::Digest;
+use crate::faults::Injector;
 use crate::geometry::ObstacleMap;
 use crate::metrics::Metrics;
 use crate::record::{FrameSink, InProcessRecording, ProcessRecording, world_info};
@@ -14,7 +15,8 @@ use crate::transport::{
 use crate::world::{Applied, WorldState, validate_command};
 use recorder::RecordOptions;
 use shared_types::frame::{
-    FLAG_AGENT_DOWN, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT, RobotFrame,
+    FLAG_AGENT_DOWN, FLAG_DROPPED, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT,
+    RobotFrame,
 };
 use shared_types::{Command, Point2, Sensing};
 use std::path::PathBuf;
@@ -91,7 +93,10 @@ pub struct RecordRequest {
     pub options: RecordOptions,
 }
 
-fn settings(opts: &RunOptions<'_>) -> std::collections::BTreeMap<String, String> {
+fn settings(
+    scenario: &Scenario,
+    opts: &RunOptions<'_>,
+) -> std::collections::BTreeMap<String, String> {
     let mut m = std::collections::BTreeMap::new();
     m.insert("agents".into(), opts.agents.name().into());
     m.insert("mode".into(), opts.timing.name().into());
@@ -99,6 +104,19 @@ fn settings(opts: &RunOptions<'_>) -> std::collections::BTreeMap<String, String>
         m.insert("run_id".into(), p.run.to_string());
     }
     m.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    if let Ok(f) = serde_json::to_string(&scenario.fault_defaults) {
+        m.insert("faults".into(), f);
+    }
+    if scenario
+        .faults
+        .iter()
+        .any(|f| *f != scenario.fault_defaults)
+    {
+        m.insert(
+            "faults_per_robot".into(),
+            serde_json::to_string(&scenario.faults).unwrap_or_default(),
+        );
+    }
     m
 }
 
@@ -115,7 +133,7 @@ pub fn run(
                 Some(r) => Some(
                     InProcessRecording::create(
                         &r.path,
-                        world_info(scenario, settings(opts)),
+                        world_info(scenario, settings(scenario, opts)),
                         r.options,
                     )
                     .map_err(RunError)?,
@@ -140,7 +158,7 @@ pub fn run(
                 Some(r) => Some(
                     ProcessRecording::start(
                         &po.run,
-                        &world_info(scenario, settings(opts)),
+                        &world_info(scenario, settings(scenario, opts)),
                         &r.path,
                         &r.recorder_bin,
                         r.options,
@@ -203,6 +221,9 @@ pub fn run_with_link(
     let mut ups = vec![0u64; n];
     // Recording buffers, reused every tick.
     let mut rec = FrameBuffers::new(n, sink.is_some());
+    let mut faults = Injector::new(scenario.faults.clone(), scenario.seed);
+    let mut delivered = vec![Sensing::default(); n];
+    let mut delayed = RealtimeDelay::new(n);
     let mut overruns = 0u64;
 
     let started = Instant::now();
@@ -236,9 +257,18 @@ pub fn run_with_link(
         }
 
         sent_at[(tick % STALENESS_RING as u64) as usize] = tick_start;
-        link.exchange(&sensing, &mut commands)
+        let to_agents = if faults.active() {
+            faults.sensing(tick, &sensing, &mut delivered);
+            &delivered
+        } else {
+            &sensing
+        };
+        link.exchange(to_agents, &mut commands)
             .map_err(|e| RunError(format!("tick {tick}: {e}")))?;
         let applied_at = Instant::now();
+        if realtime {
+            delayed.hold(&mut commands, applied_at, &scenario.faults);
+        }
         for (i, (c, v)) in commands.iter_mut().zip(velocities.iter_mut()).enumerate() {
             let (vel, applied) = validate_command(i as u32, tick, c.as_ref(), realtime);
             if realtime && let (Some(c), Applied::Ok(_)) = (c.as_ref(), applied) {
@@ -262,6 +292,13 @@ pub fn run_with_link(
                     Applied::Ok(m) => m as u32,
                     _ => shared_types::Mode::Missed as u32,
                 };
+            }
+            let before = faults.dropped[i];
+            let vel = faults
+                .command(i, tick, matches!(applied, Applied::Ok(_)).then_some(vel))
+                .unwrap_or(Point2::ZERO);
+            if rec.on && faults.dropped[i] != before {
+                rec.dropped[i] = true;
             }
             *v = vel;
             metrics.command(i, applied);
@@ -328,6 +365,7 @@ pub fn run_with_link(
                     .collect(),
                 missed_commands: metrics.missed[i],
                 refused_commands: metrics.refused[i],
+                dropped_commands: faults.dropped[i],
                 final_mode: metrics.last_mode[i].name().into(),
                 final_speed: world.velocities[i].norm(),
                 agent_down: downs[i],
@@ -375,6 +413,8 @@ pub fn run_with_link(
         },
         staleness: realtime.then(|| staleness.overall()),
         recorder: None,
+        faults: scenario.fault_defaults,
+        dropped_commands: faults.dropped.iter().sum(),
         run_id: opts
             .process
             .as_ref()
@@ -392,6 +432,8 @@ struct FrameBuffers {
     velocities: Vec<Point2>,
     modes: Vec<u32>,
     down: Vec<bool>,
+    /// This tick's command was dropped by fault injection.
+    dropped: Vec<bool>,
     frames: Vec<RobotFrame>,
 }
 
@@ -404,6 +446,7 @@ impl FrameBuffers {
             velocities: vec![Point2::ZERO; n],
             modes: vec![0; n],
             down: vec![false; n],
+            dropped: vec![false; n],
             frames: vec![RobotFrame::default(); n],
         }
     }
@@ -436,6 +479,9 @@ impl FrameBuffers {
             if frame.obstacle_distance[i] < sc.robot.radius {
                 flags |= FLAG_OBSTACLE_CONTACT;
             }
+            if std::mem::take(&mut self.dropped[i]) {
+                flags |= FLAG_DROPPED;
+            }
             if s.position.distance(sc.rendezvous) <= sc.reach_radius {
                 flags |= FLAG_REACHED;
                 reached += 1;
@@ -465,6 +511,47 @@ impl FrameBuffers {
             tick_latency_us: latency_us,
             last: last as u32,
             _reserved: 0,
+        }
+    }
+}
+
+/// Realtime `extra_delay_ms`: a command may be applied only that long after it arrived.
+struct RealtimeDelay {
+    arrived: Vec<std::collections::VecDeque<(Instant, Command)>>,
+}
+
+impl RealtimeDelay {
+    fn new(n: usize) -> Self {
+        Self {
+            arrived: vec![Default::default(); n],
+        }
+    }
+
+    /// Replaces each robot's newest command by the newest one that has waited long enough.
+    fn hold(
+        &mut self,
+        commands: &mut [Option<Command>],
+        now: Instant,
+        specs: &[crate::faults::FaultSpec],
+    ) {
+        for ((c, q), spec) in commands.iter_mut().zip(self.arrived.iter_mut()).zip(specs) {
+            if spec.extra_delay_ms <= 0.0 {
+                continue;
+            }
+            if let Some(new) = *c
+                && q.back().is_none_or(|(_, b)| b.tick != new.tick)
+            {
+                q.push_back((now, new));
+            }
+            let wait = Duration::from_secs_f64(spec.extra_delay_ms / 1000.0);
+            // Drop all but the newest command that has waited long enough.
+            while q.len() > 1 && now.duration_since(q[1].0) >= wait {
+                q.pop_front();
+            }
+            *c = q
+                .front()
+                .filter(|(t, _)| now.duration_since(*t) >= wait)
+                .map(|(_, cmd)| *cmd);
         }
     }
 }

@@ -33,6 +33,8 @@ pub struct RobotSummary {
     pub missed_commands: u64,
     /// Of the missed commands, those that arrived but were refused (NaN, infinite, malformed).
     pub refused_commands: u64,
+    /// Commands dropped by fault injection (`drop`).
+    pub dropped_commands: u64,
     /// The mode of the last tick and the speed last applied: how a robot that did not
     /// arrive ended (stopped at a wall, crawling in a convoy, ...).
     pub final_mode: String,
@@ -93,6 +95,10 @@ pub struct RunSummary {
     pub staleness: Option<StalenessSummary>,
     /// The iceoryx2 run id (process agents only).
     pub run_id: Option<String>,
+    /// The injected faults (`[faults]` defaults with the flags applied; per-robot entries
+    /// are in the scenario).
+    pub faults: crate::faults::FaultSpec,
+    pub dropped_commands: u64,
     /// The recording (`null` with `--no-record`): file, frames, frames dropped, messages, bytes.
     pub recorder: Option<recorder::RecorderReport>,
     /// The run was stopped (Ctrl-C, SIGTERM) before its duration.

@@ -11,6 +11,7 @@ mod validate;
 pub use error::ScenarioError;
 pub use placement::MAX_TRIES_PER_ROBOT;
 
+use crate::faults::FaultSpec;
 use crate::geometry::ObstacleSpec;
 use error::Locator;
 use shared_types::{AgentConfig, Circulation, ControllerKind, ControllerParams, Point2};
@@ -46,6 +47,10 @@ pub struct Scenario {
     /// Gains and kind; `safe_distance` and `max_speed` copied from `robot`.
     pub controller: ControllerParams,
     pub obstacles: Vec<ObstacleSpec>,
+    /// Faults of every robot (all default when the scenario has none).
+    pub faults: Vec<FaultSpec>,
+    /// The `[faults]` defaults, as given (for the summary and the recording).
+    pub fault_defaults: FaultSpec,
 }
 
 /// Command-line values that replace the file's (validated the same way).
@@ -55,6 +60,14 @@ pub struct Overrides {
     pub circulation: Option<Circulation>,
     pub duration: Option<f64>,
     pub seed: Option<u64>,
+    /// Replaces `robots.sensing_range`.
+    pub sensing_range: Option<f64>,
+    /// Fault flags: each replaces that fault for every robot.
+    pub sensing_delay_ticks: Option<u32>,
+    pub command_delay_ticks: Option<u32>,
+    pub extra_delay_ms: Option<f64>,
+    pub drop: Option<f64>,
+    pub noise: Option<f64>,
 }
 
 impl Scenario {

@@ -1,8 +1,9 @@
 //! Checks that turn a [`RawScenario`] into a runnable [`Scenario`].
 
 use super::error::Locator;
-use super::raw::{RawObstacle, RawScenario};
+use super::raw::{RawFaultFields, RawFaults, RawObstacle, RawScenario};
 use super::{MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, placement};
+use crate::faults::FaultSpec;
 use crate::geometry::{ObstacleMap, ObstacleSpec};
 use shared_types::{Circulation, ControllerKind, ControllerParams, Point2};
 
@@ -88,6 +89,10 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
     }
     if let Some(s) = ov.seed {
         raw.world.seed = s;
+    }
+    if let Some(r) = ov.sensing_range {
+        raw.robots.sensing_range = r;
+        overridden.push(("robots.sensing_range", "--sensing-range"));
     }
     let c = Checker { loc, overridden };
 
@@ -312,7 +317,17 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
         max_speed: robot.max_speed,
     };
 
+    let (fault_defaults, faults) = faults(
+        &c,
+        raw.faults.as_ref(),
+        ov,
+        positions.len(),
+        robot.safe_distance,
+    )?;
+
     Ok(Scenario {
+        faults,
+        fault_defaults,
         name: raw.name,
         description: raw.description,
         source: loc.file.to_path_buf(),
@@ -327,6 +342,121 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
         controller,
         obstacles,
     })
+}
+
+fn fault_fields(
+    c: &Checker<'_, '_>,
+    at: &str,
+    f: &RawFaultFields,
+    base: FaultSpec,
+    d: f64,
+) -> R<FaultSpec> {
+    let mut s = base;
+    let field = |name: &str| format!("{at}.{name}");
+    if let Some(v) = f.sensing_delay_ticks {
+        if v > 100_000 {
+            return Err(c.err(
+                &field("sensing_delay_ticks"),
+                format!("must be at most 100000, got {v}"),
+            ));
+        }
+        s.sensing_delay_ticks = v;
+    }
+    if let Some(v) = f.command_delay_ticks {
+        if v > 100_000 {
+            return Err(c.err(
+                &field("command_delay_ticks"),
+                format!("must be at most 100000, got {v}"),
+            ));
+        }
+        s.command_delay_ticks = v;
+    }
+    if let Some(v) = f.extra_delay_ms {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(c.err(
+                &field("extra_delay_ms"),
+                format!("must be a finite number >= 0, got {v}"),
+            ));
+        }
+        s.extra_delay_ms = v;
+    }
+    if let Some(v) = f.drop {
+        if !(0.0..=1.0).contains(&v) {
+            return Err(c.err(&field("drop"), format!("is a probability: 0 to 1, got {v}")));
+        }
+        s.drop = v;
+    }
+    if let Some(v) = f.noise {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(c.err(
+                &field("noise"),
+                format!("must be a finite number >= 0, got {v}"),
+            ));
+        }
+        s.noise = v;
+    }
+    if let Some(v) = f.sensing_range {
+        if !(v.is_finite() && v >= d) {
+            return Err(c.err(
+                &field("sensing_range"),
+                format!("must be at least safe_distance ({d}), got {v}"),
+            ));
+        }
+        s.sensing_range = Some(v);
+    }
+    Ok(s)
+}
+
+/// Resolves `[faults]` and the fault flags into one spec per robot.
+fn faults(
+    c: &Checker<'_, '_>,
+    raw: Option<&RawFaults>,
+    ov: &Overrides,
+    n: usize,
+    d: f64,
+) -> R<(FaultSpec, Vec<FaultSpec>)> {
+    let empty = RawFaults::default();
+    let raw = raw.unwrap_or(&empty);
+    let flags = RawFaultFields {
+        sensing_delay_ticks: ov.sensing_delay_ticks,
+        command_delay_ticks: ov.command_delay_ticks,
+        extra_delay_ms: ov.extra_delay_ms,
+        drop: ov.drop,
+        noise: ov.noise,
+        sensing_range: None,
+    };
+    let defaults = fault_fields(c, "faults", &raw.fields(), FaultSpec::default(), d)?;
+    let defaults = fault_fields(c, "faults", &flags, defaults, d).map_err(|mut e| {
+        e.field = format!("{} (from a flag)", e.field);
+        e
+    })?;
+    let mut per = vec![defaults; n];
+    let mut seen = vec![false; n];
+    for (k, r) in raw.robot.iter().enumerate() {
+        let at = format!("faults.robot[{k}]");
+        let i = r.id as usize;
+        if i >= n {
+            return Err(c.err(
+                &format!("{at}.id"),
+                format!("robot {i} does not exist (the scenario has {n})"),
+            ));
+        }
+        if std::mem::replace(&mut seen[i], true) {
+            return Err(c.err(
+                &format!("{at}.id"),
+                format!("robot {i} has a second [[faults.robot]] entry"),
+            ));
+        }
+        // Per-robot values, then the flags, which apply to every robot.
+        per[i] = fault_fields(
+            c,
+            &at,
+            &flags,
+            fault_fields(c, &at, &r.fields(), defaults, d)?,
+            d,
+        )?;
+    }
+    Ok((defaults, per))
 }
 
 fn names<'a>(it: impl Iterator<Item = &'a str>) -> String {

@@ -1,0 +1,143 @@
+//! Fault injection: seeded, reproducible, per robot, shown in the summary, and applied in the
+//! world server so process and in-process runs still agree.
+
+use rendezvous_tests::{Scratch, bin, load, run_in_process, scenario_path};
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+use world_server::scenario::{Overrides, Scenario};
+
+fn ov() -> Overrides {
+    Overrides {
+        duration: Some(20.0),
+        ..Overrides::default()
+    }
+}
+
+#[test]
+fn noise_and_drops_are_reproducible_from_the_seed() {
+    let noisy = Overrides {
+        noise: Some(0.2),
+        drop: Some(0.2),
+        ..ov()
+    };
+    let a = run_in_process(&load("sec7-comparison", &noisy));
+    let b = run_in_process(&load("sec7-comparison", &noisy));
+    assert_eq!(a.trajectory_digest, b.trajectory_digest);
+    let clean = run_in_process(&load("sec7-comparison", &ov()));
+    assert_ne!(a.trajectory_digest, clean.trajectory_digest);
+    let other_seed = run_in_process(&load(
+        "sec7-comparison",
+        &Overrides {
+            seed: Some(9),
+            ..noisy.clone()
+        },
+    ));
+    assert_ne!(a.trajectory_digest, other_seed.trajectory_digest);
+    assert!(a.dropped_commands > 0);
+    assert_eq!(a.faults.drop, 0.2);
+    assert_eq!(
+        a.per_robot.iter().map(|r| r.dropped_commands).sum::<u64>(),
+        a.dropped_commands
+    );
+    // Dropped commands are not missed: the agent did answer.
+    assert_eq!(a.missed_commands, 0);
+}
+
+#[test]
+fn delays_slow_the_approach() {
+    let base = run_in_process(&load("fig6-modified-single", &Overrides::default()));
+    let late = run_in_process(&load(
+        "fig6-modified-single",
+        &Overrides {
+            command_delay_ticks: Some(50),
+            ..Overrides::default()
+        },
+    ));
+    assert!(late.per_robot[0].path_length < base.per_robot[0].path_length + 50.0);
+    assert_ne!(late.trajectory_digest, base.trajectory_digest);
+    let blind = run_in_process(&load(
+        "fig6-modified-single",
+        &Overrides {
+            sensing_delay_ticks: Some(50),
+            ..Overrides::default()
+        },
+    ));
+    assert_ne!(blind.trajectory_digest, base.trajectory_digest);
+    assert_eq!(blind.faults.sensing_delay_ticks, 50);
+}
+
+#[test]
+fn per_robot_faults_from_the_scenario() {
+    let text = std::fs::read_to_string(scenario_path("sec7-comparison")).unwrap()
+        + "\n[faults]\nnoise = 0.0\n\n[[faults.robot]]\nid = 3\ndrop = 1.0\n";
+    let sc = Scenario::parse(&text, Path::new("faults.toml"), &ov()).unwrap();
+    assert_eq!(sc.faults[3].drop, 1.0);
+    assert_eq!(sc.faults[2].drop, 0.0);
+    let s = run_in_process(&sc);
+    assert_eq!(
+        s.per_robot[3].final_position, s.per_robot[3].start,
+        "every command of robot 3 dropped"
+    );
+    assert_eq!(s.per_robot[3].dropped_commands, 2000);
+    assert!(
+        s.per_robot
+            .iter()
+            .enumerate()
+            .all(|(i, r)| i == 3 || r.dropped_commands == 0 && r.path_length > 1.0)
+    );
+
+    for (bad, field) in [
+        ("\n[faults]\ndrop = 1.5\n", "faults.drop"),
+        ("\n[faults]\nnoise = -1.0\n", "faults.noise"),
+        ("\n[faults]\nsensing_range = 1.0\n", "faults.sensing_range"),
+        ("\n[[faults.robot]]\nid = 10\n", "faults.robot[0].id"),
+        ("\n[faults]\njitter = 1.0\n", "faults.jitter"),
+    ] {
+        let text = std::fs::read_to_string(scenario_path("sec7-comparison")).unwrap() + bad;
+        let e = Scenario::parse(&text, Path::new("faults.toml"), &ov()).unwrap_err();
+        assert_eq!(e.field, field, "{e}");
+        assert!(e.line.is_some(), "{e}");
+    }
+}
+
+#[test]
+fn faults_are_applied_in_the_world_so_processes_agree() {
+    let dir = Scratch::new("faults-proc");
+    let out = dir.path("s.json");
+    let o = Command::new(bin("world-server"))
+        .args([
+            "run",
+            scenario_path("sec7-comparison").to_str().unwrap(),
+            "--duration",
+            "10",
+            "--noise",
+            "0.1",
+            "--drop",
+            "0.1",
+            "--sensing-delay-ticks",
+            "3",
+            "--no-record",
+            "--quiet",
+            "--summary",
+            out.to_str().unwrap(),
+        ])
+        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let solo = run_in_process(&load(
+        "sec7-comparison",
+        &Overrides {
+            duration: Some(10.0),
+            noise: Some(0.1),
+            drop: Some(0.1),
+            sensing_delay_ticks: Some(3),
+            ..Overrides::default()
+        },
+    ));
+    assert_eq!(p["trajectory_digest"], solo.trajectory_digest.as_str());
+    assert_eq!(p["faults"]["noise"], 0.1);
+    assert!(p["dropped_commands"].as_u64().unwrap() > 0);
+}
