@@ -4,13 +4,10 @@
 use crate::run::{AgentsMode, RunOptions, Silent, Timing, run};
 use crate::scenario::{Overrides, Scenario};
 use crate::summary::RunSummary;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use shared_types::{Circulation, ControllerKind};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A controller with its circulation rule, named `kind` or `kind:circulation`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -144,64 +141,43 @@ pub fn run_benchmark(
     let tasks: Vec<(usize, usize)> = (0..variants.len())
         .flat_map(|v| (0..maps.len()).map(move |m| (v, m)))
         .collect();
-    let results: Mutex<Vec<Option<MapResult>>> = Mutex::new(vec![None; tasks.len()]);
-    let next = AtomicUsize::new(0);
-    let bar = ProgressBar::with_draw_target(
-        Some(tasks.len() as u64),
-        if progress {
-            ProgressDrawTarget::stderr()
-        } else {
-            ProgressDrawTarget::hidden()
+    crate::pool::parallel_map(
+        &tasks,
+        jobs,
+        progress,
+        |&(v, m)| format!("{} {}", variants[v].label(), maps[m].name),
+        |&(v, m)| {
+            let mut sc = maps[m].clone();
+            sc.controller.kind = variants[v].kind;
+            sc.controller.circulation = variants[v].circulation;
+            if let Some(d) = duration {
+                sc.duration = d;
+            }
+            let s = run_in_process(&sc);
+            MapResult {
+                map: sc.name.clone(),
+                variant: variants[v].label(),
+                outcome: Outcome::of(&s),
+                reached: s.reached,
+                robots: s.robots,
+                contacts: s.collisions.robot_obstacle + s.collisions.robot_robot,
+                time_to_consensus: s.time_to_consensus,
+                min_robot_distance: s.min_robot_distance,
+            }
         },
-    );
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30.cyan/blue} {pos}/{len} runs  {msg}  eta {eta}")
-            .expect("static template"),
-    );
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.max(1) {
-            scope.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(v, m)) = tasks.get(k) else { break };
-                    let mut sc = maps[m].clone();
-                    sc.controller.kind = variants[v].kind;
-                    sc.controller.circulation = variants[v].circulation;
-                    if let Some(d) = duration {
-                        sc.duration = d;
-                    }
-                    let opts = RunOptions {
-                        agents: AgentsMode::InProcess,
-                        timing: Timing::Lockstep,
-                        process: None,
-                        record: None,
-                        stop: None,
-                    };
-                    let s = run(&sc, &opts, &mut Silent).expect("in-process runs cannot fail");
-                    let r = MapResult {
-                        map: sc.name.clone(),
-                        variant: variants[v].label(),
-                        outcome: Outcome::of(&s),
-                        reached: s.reached,
-                        robots: s.robots,
-                        contacts: s.collisions.robot_obstacle + s.collisions.robot_robot,
-                        time_to_consensus: s.time_to_consensus,
-                        min_robot_distance: s.min_robot_distance,
-                    };
-                    bar.set_message(format!("{} {}", r.variant, r.map));
-                    bar.inc(1);
-                    results.lock().expect("no panics hold the lock")[k] = Some(r);
-                }
-            });
-        }
-    });
-    bar.finish_and_clear();
-    results
-        .into_inner()
-        .expect("no panics hold the lock")
-        .into_iter()
-        .flatten()
-        .collect()
+    )
+}
+
+/// A lockstep in-process run without recording (the unit of benchmarks and sweeps).
+pub fn run_in_process(sc: &Scenario) -> RunSummary {
+    let opts = RunOptions {
+        agents: AgentsMode::InProcess,
+        timing: Timing::Lockstep,
+        process: None,
+        record: None,
+        stop: None,
+    };
+    run(sc, &opts, &mut Silent).expect("in-process runs cannot fail")
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {

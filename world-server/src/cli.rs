@@ -287,6 +287,66 @@ pub fn benchmark(
     Ok(0)
 }
 
+/// `world-server sweep`'s arguments.
+pub struct SweepRequest {
+    pub scenario: PathBuf,
+    pub controllers: Vec<String>,
+    pub seeds: Option<String>,
+    pub delay_ticks: Vec<u32>,
+    pub drop: Vec<f64>,
+    pub noise: Vec<f64>,
+    pub sensing_range: Vec<f64>,
+    pub duration: Option<f64>,
+    pub command_delay_ticks: Option<u32>,
+    pub jobs: Option<usize>,
+    pub out: PathBuf,
+    pub quiet: bool,
+}
+
+/// `world-server sweep`.
+pub fn sweep(r: &SweepRequest) -> Result<u8, CliError> {
+    use crate::benchmark::Variant;
+    use crate::sweep::{SweepSpec, parse_seeds, run_sweep, table, write_outputs};
+    let spec = SweepSpec {
+        controllers: r
+            .controllers
+            .iter()
+            .map(|v| Variant::parse(v))
+            .collect::<Result<_, _>>()
+            .map_err(CliError::BadInput)?,
+        seeds: r
+            .seeds
+            .as_deref()
+            .map(parse_seeds)
+            .transpose()
+            .map_err(CliError::BadInput)?
+            .unwrap_or_default(),
+        delay_ticks: r.delay_ticks.clone(),
+        drop: r.drop.clone(),
+        noise: r.noise.clone(),
+        sensing_range: r.sensing_range.clone(),
+        base: Overrides {
+            duration: r.duration,
+            command_delay_ticks: r.command_delay_ticks,
+            ..Overrides::default()
+        },
+    };
+    let n = spec.points().len();
+    if n > 1_000_000 {
+        return Err(CliError::BadInput(format!(
+            "{n} runs is too many for one sweep"
+        )));
+    }
+    let jobs = r.jobs.unwrap_or_else(crate::pool::default_jobs).max(1);
+    let rows = run_sweep(&r.scenario, &spec, jobs, !r.quiet)?;
+    let files = write_outputs(&r.out, &rows, &spec).map_err(CliError::Failed)?;
+    if !r.quiet {
+        print!("{}", table(&rows));
+        println!("\nwrote {} into {}", files.join(", "), r.out.display());
+    }
+    Ok(0)
+}
+
 /// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder.
 pub fn clean() -> Result<u8, CliError> {
     let swept = runs::sweep_stale();

@@ -1,0 +1,126 @@
+//! A small sweep: the runs, `runs.csv`'s structure and the plots (structure, never timing).
+
+use rendezvous_tests::{Scratch, bin, scenario_path};
+use std::process::Command;
+
+#[test]
+fn a_tiny_sweep_writes_runs_and_plots() {
+    let dir = Scratch::new("sweep");
+    let out = dir.path("out");
+    let o = Command::new(bin("world-server"))
+        .args([
+            "sweep",
+            scenario_path("fig7-modified-swarm").to_str().unwrap(),
+            "--controllers",
+            "nsb,modified-nsb:clockwise",
+            "--seeds",
+            "1..2",
+            "--delay-ticks",
+            "0,5",
+            "--noise",
+            "0,0.1",
+            "--duration",
+            "3",
+            "--jobs",
+            "2",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = split(lines.next().unwrap());
+    assert_eq!(
+        &header[..6],
+        [
+            "controller",
+            "seed",
+            "delay_ticks",
+            "drop",
+            "noise",
+            "sensing_range"
+        ]
+    );
+    for field in [
+        "all_reached",
+        "reached",
+        "time_to_consensus",
+        "collisions.robot_robot",
+        "trajectory_digest",
+        "faults.noise",
+        "tick_latency_us.p99",
+    ] {
+        assert!(header.contains(&field), "{field} missing from {header:?}");
+    }
+    let rows: Vec<Vec<&str>> = lines.map(split).collect();
+    assert_eq!(rows.len(), 2 * 2 * 2 * 2, "every combination once");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    // The swept values reach the runs: noise changes every trajectory, and the summary's
+    // own fault fields echo the swept columns.
+    for r in &rows {
+        assert_eq!(
+            r[col("faults.noise")].parse::<f64>().unwrap(),
+            r[col("noise")].parse::<f64>().unwrap()
+        );
+        assert_eq!(r[col("faults.sensing_delay_ticks")], r[col("delay_ticks")]);
+        if r[col("noise")] == "0" {
+            let twin = rows
+                .iter()
+                .find(|q| q[0] == r[0] && q[1] == r[1] && q[2] == r[2] && q[col("noise")] != "0")
+                .unwrap();
+            assert_ne!(r[col("trajectory_digest")], twin[col("trajectory_digest")]);
+        }
+    }
+    assert!(
+        rows.iter().all(|r| r[col("ticks")] == "300"),
+        "--duration applies to every run"
+    );
+    assert_eq!(rows.iter().filter(|r| r[0] == "nsb").count(), 8);
+    for plot in [
+        "all-in-vs-delay_ticks.svg",
+        "all-in-vs-noise.svg",
+        "time-to-consensus.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join(plot)).unwrap();
+        assert!(svg.starts_with("<svg"), "{plot}");
+        assert!(
+            svg.contains("nsb") && svg.contains("modified-nsb:clockwise"),
+            "{plot}: one line per controller, labelled"
+        );
+    }
+    // A bad value is refused before anything runs.
+    let o = Command::new(bin("world-server"))
+        .args([
+            "sweep",
+            scenario_path("fig7-modified-swarm").to_str().unwrap(),
+            "--drop",
+            "0,2",
+            "--out",
+            dir.path("bad").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("drop"));
+}
+
+/// Splits a CSV line, keeping quoted fields (which may hold commas) whole.
+fn split(line: &str) -> Vec<&str> {
+    let mut out = Vec::new();
+    let (mut start, mut quoted) = (0, false);
+    for (i, ch) in line.char_indices() {
+        match ch {
+            '"' => quoted = !quoted,
+            ',' if !quoted => {
+                out.push(&line[start..i]);
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    out.push(&line[start..]);
+    out
+}
