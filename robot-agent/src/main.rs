@@ -1,7 +1,7 @@
 //! `robot-agent`: one robot's controller as its own process.
 
 use clap::Parser;
-use robot_agent::runtime::{AgentExit, run_agent};
+use robot_agent::runtime::{AgentExit, Brain, run_agent};
 use shared_types::services::RunId;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -30,6 +30,9 @@ struct Args {
     /// How long to wait for the configuration from the server, in seconds.
     #[arg(long, default_value_t = 10.0)]
     join_timeout: f64,
+    /// Benchmarks only: answer every sensing at once with a zero command, no controller.
+    #[arg(long, hide = true)]
+    echo: bool,
 }
 
 fn main() -> ExitCode {
@@ -47,7 +50,12 @@ fn main() -> ExitCode {
         let _ = signal_hook::flag::register(sig, Arc::clone(&stop));
     }
     let timeout = Duration::from_secs_f64(args.join_timeout.clamp(0.0, 3600.0));
-    match run_agent(&run, args.id, timeout, &stop) {
+    let brain = if args.echo {
+        Brain::Echo
+    } else {
+        Brain::Controller
+    };
+    match run_agent(&run, args.id, timeout, &stop, brain) {
         Ok(AgentExit::Stopped) | Ok(AgentExit::Interrupted) => ExitCode::SUCCESS,
         Ok(AgentExit::ServerGone) => {
             eprintln!(

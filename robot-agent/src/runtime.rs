@@ -53,12 +53,22 @@ fn no_robot<E: std::fmt::Debug>(run: &RunId, id: u32) -> impl Fn(E) -> AgentErro
     move |e| AgentError::NoSuchRun(format!("run {run} has no robot {id} ({e:?})"))
 }
 
+/// What an agent process computes per sensing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Brain {
+    /// The configured controller.
+    Controller,
+    /// Answer at once with a zero command: the transport floor for benchmarks.
+    Echo,
+}
+
 /// Runs robot `id` of run `run` until the server stops it, goes away, or `stop` is set.
 pub fn run_agent(
     run: &RunId,
     id: u32,
     join_timeout: Duration,
     stop: &AtomicBool,
+    brain: Brain,
 ) -> Result<AgentExit, AgentError> {
     if services::live_server_pid(run).is_none() {
         return Err(AgentError::NoSuchRun(format!(
@@ -175,6 +185,11 @@ pub fn run_agent(
         }
         match latest {
             Some(s) if s.tick == STOP_TICK => return Ok(AgentExit::Stopped),
+            Some(s) if brain == Brain::Echo => send(Command {
+                robot_id: id,
+                tick: s.tick,
+                ..Command::default()
+            })?,
             Some(s) => send(agent.step(&s))?,
             None => {
                 // Configuration re-sends that raced with the hello.

@@ -220,6 +220,7 @@ fn process_options(p: &ProcessRequest, n: usize, quiet: bool) -> Result<ProcessO
         restart: p.restart,
         lockstep: true,
         spawn_skip: p.spawn_skip.clone(),
+        agent_args: Vec::new(),
     })
 }
 
@@ -343,6 +344,32 @@ pub fn sweep(r: &SweepRequest) -> Result<u8, CliError> {
     if !r.quiet {
         print!("{}", table(&rows));
         println!("\nwrote {} into {}", files.join(", "), r.out.display());
+    }
+    Ok(0)
+}
+
+/// `world-server bench`.
+pub fn bench(json: Option<&Path>, quick: bool) -> Result<u8, CliError> {
+    use crate::bench::{BenchSpec, run_bench, table};
+    let agent_bin = sibling("robot-agent")
+        .filter(|b| b.is_file())
+        .ok_or_else(|| {
+            CliError::Failed(
+                "robot-agent not found next to world-server; build the workspace".into(),
+            )
+        })?;
+    let tmp = std::env::temp_dir();
+    let spec = if quick {
+        BenchSpec::quick(agent_bin, tmp)
+    } else {
+        BenchSpec::full(agent_bin, tmp)
+    };
+    runs::sweep_stale();
+    let report = run_bench(&spec, true).map_err(CliError::Failed)?;
+    print!("{}", table(&report));
+    if let Some(p) = json {
+        std::fs::write(p, serde_json::to_string_pretty(&report).unwrap_or_default())
+            .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
     }
     Ok(0)
 }

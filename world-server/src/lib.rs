@@ -6,6 +6,7 @@
 //! and [`digest`] measure; [`transport`] is the seam to the agents; [`run`] ties them
 //! together and [`report`] shows it.
 
+pub mod bench;
 pub mod benchmark;
 pub mod cli;
 pub mod digest;

@@ -101,6 +101,16 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Measure the performance goals against baselines measured in the same run, and print a
+    /// table (ratios, not absolute times, are what survives a noisy machine).
+    Bench {
+        /// Write the report as JSON too.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Tiny sizes (a smoke test of every measurement).
+        #[arg(long)]
+        quick: bool,
+    },
     /// Remove the shared memory and run folders that crashed runs left behind (runs of live
     /// servers are left alone).
     Clean,
@@ -226,6 +236,7 @@ fn main() -> ExitCode {
         Command::Check { scenario } => cli::check(&scenario),
         Command::Clean => cli::clean(),
         Command::Maps { count, seed, out } => cli::maps(count, seed, &out),
+        Command::Bench { json, quick } => cli::bench(json.as_deref(), quick),
         Command::Sweep {
             scenario,
             controllers,

@@ -389,7 +389,8 @@ pub fn write_outputs(dir: &Path, rows: &[Row], spec: &SweepSpec) -> Result<Vec<S
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let mut files = vec!["runs.csv".to_string()];
     std::fs::write(dir.join("runs.csv"), csv(rows)).map_err(|e| e.to_string())?;
-    let axes: [(&str, usize, &dyn Fn(&Row) -> f64); 4] = [
+    type Axis<'a> = (&'a str, usize, &'a dyn Fn(&Row) -> f64);
+    let axes: [Axis<'_>; 4] = [
         ("delay_ticks", spec.delay_ticks.len(), &|r| {
             r.delay_ticks as f64
         }),

@@ -38,6 +38,8 @@ pub struct ProcessOptions {
     pub lockstep: bool,
     /// Robots whose agents the server does not start (they are started by hand).
     pub spawn_skip: Vec<u32>,
+    /// Extra arguments for every agent (`--echo` for the benchmark floor).
+    pub agent_args: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -261,6 +263,7 @@ impl Session {
         let bin = &self.opts.agent_bin;
         let child = std::process::Command::new(bin)
             .args(["--run", self.opts.run.as_str(), "--id", &i.to_string()])
+            .args(&self.opts.agent_args)
             .stdin(Stdio::null())
             .spawn()
             .map_err(err(format!("cannot start agent {i} ({})", bin.display())))?;
