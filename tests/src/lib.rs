@@ -1,7 +1,6 @@
 //! Helpers shared by the end-to-end tests: paths, scenario loading and in-process runs.
 
 use std::path::{Path, PathBuf};
-use world_server::run::{AgentsMode, RunOptions, Silent, Timing, run};
 use world_server::scenario::{Overrides, Scenario};
 use world_server::summary::RunSummary;
 
@@ -22,16 +21,9 @@ pub fn load(name: &str, overrides: &Overrides) -> Scenario {
     Scenario::load(&scenario_path(name), overrides).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Runs a scenario in-process, lockstep.
+/// Runs a scenario in-process, lockstep, unrecorded.
 pub fn run_in_process(scenario: &Scenario) -> RunSummary {
-    let opts = RunOptions {
-        agents: AgentsMode::InProcess,
-        timing: Timing::Lockstep,
-        process: None,
-        record: None,
-        stop: None,
-    };
-    run(scenario, &opts, &mut Silent).expect("in-process runs cannot fail")
+    world_server::benchmark::run_in_process(scenario)
 }
 
 /// A workspace binary, built by `cargo test --workspace` before any test runs.

@@ -239,19 +239,10 @@ pub fn run_with_link(
         }
         if tick == ticks || opts.stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
             if let Some(sink) = sink.as_deref_mut() {
-                rec.commands.iter_mut().for_each(|c| *c = Point2::ZERO);
-                rec.velocities.iter_mut().for_each(|c| *c = Point2::ZERO);
-                let h = rec.fill(
-                    tick,
-                    t,
-                    &sensing,
-                    &frame,
-                    &metrics,
-                    scenario,
-                    latency_us.last().copied().unwrap_or(0.0),
-                    true,
-                );
-                sink.frame(&h, &rec.frames).map_err(RunError)?;
+                let latency = latency_us.last().copied().unwrap_or(0.0);
+                rec.send(
+                    sink, tick, t, &sensing, &frame, &metrics, scenario, latency, true,
+                )?;
             }
             break tick != ticks;
         }
@@ -318,17 +309,10 @@ pub fn run_with_link(
             }
         }
         if let Some(sink) = sink.as_deref_mut() {
-            let h = rec.fill(
-                tick,
-                t,
-                &sensing,
-                &frame,
-                &metrics,
-                scenario,
-                latency_us.last().copied().unwrap_or(0.0),
-                false,
-            );
-            sink.frame(&h, &rec.frames).map_err(RunError)?;
+            let latency = latency_us.last().copied().unwrap_or(0.0);
+            rec.send(
+                sink, tick, t, &sensing, &frame, &metrics, scenario, latency, false,
+            )?;
         }
         world.step(&velocities, dt, scenario.robot.max_speed);
         tick += 1;
@@ -455,6 +439,29 @@ impl FrameBuffers {
         if let Some(d) = self.down.get_mut(robot as usize) {
             *d = down;
         }
+    }
+
+    /// Builds this tick's frames and hands them to `sink`. The last frame (the final state)
+    /// has no command.
+    #[allow(clippy::too_many_arguments)]
+    fn send(
+        &mut self,
+        sink: &mut dyn FrameSink,
+        tick: u64,
+        t: f64,
+        sensing: &[Sensing],
+        frame: &Frame,
+        metrics: &Metrics,
+        sc: &Scenario,
+        latency_us: f64,
+        last: bool,
+    ) -> Result<(), RunError> {
+        if last {
+            self.commands.iter_mut().for_each(|c| *c = Point2::ZERO);
+            self.velocities.iter_mut().for_each(|c| *c = Point2::ZERO);
+        }
+        let h = self.fill(tick, t, sensing, frame, metrics, sc, latency_us, last);
+        sink.frame(&h, &self.frames).map_err(RunError)
     }
 
     #[allow(clippy::too_many_arguments)]
