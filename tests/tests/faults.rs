@@ -91,6 +91,7 @@ fn per_robot_faults_from_the_scenario() {
         ("\n[faults]\ndrop = 1.5\n", "faults.drop"),
         ("\n[faults]\nnoise = -1.0\n", "faults.noise"),
         ("\n[faults]\nsensing_range = 1.0\n", "faults.sensing_range"),
+        ("\n[faults]\nsensing_range = 9.0\n", "faults.sensing_range"),
         ("\n[[faults.robot]]\nid = 10\n", "faults.robot[0].id"),
         ("\n[faults]\njitter = 1.0\n", "faults.jitter"),
     ] {

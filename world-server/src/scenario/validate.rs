@@ -322,7 +322,7 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
         raw.faults.as_ref(),
         ov,
         positions.len(),
-        robot.safe_distance,
+        (robot.safe_distance, robot.sensing_range),
     )?;
 
     Ok(Scenario {
@@ -349,7 +349,7 @@ fn fault_fields(
     at: &str,
     f: &RawFaultFields,
     base: FaultSpec,
-    d: f64,
+    (d, range): (f64, f64),
 ) -> R<FaultSpec> {
     let mut s = base;
     let field = |name: &str| format!("{at}.{name}");
@@ -396,10 +396,11 @@ fn fault_fields(
         s.noise = v;
     }
     if let Some(v) = f.sensing_range {
-        if !(v.is_finite() && v >= d) {
+        // A fault can only narrow what the world senses.
+        if !(v.is_finite() && v >= d && v <= range) {
             return Err(c.err(
                 &field("sensing_range"),
-                format!("must be at least safe_distance ({d}), got {v}"),
+                format!("must lie between safe_distance ({d}) and robots.sensing_range ({range}), got {v}; raise robots.sensing_range to widen it"),
             ));
         }
         s.sensing_range = Some(v);
@@ -413,7 +414,7 @@ fn faults(
     raw: Option<&RawFaults>,
     ov: &Overrides,
     n: usize,
-    d: f64,
+    d: (f64, f64),
 ) -> R<(FaultSpec, Vec<FaultSpec>)> {
     let empty = RawFaults::default();
     let raw = raw.unwrap_or(&empty);
