@@ -5,6 +5,7 @@
 //! plus the shared `command_ready` event), so it cannot see any other robot's data.
 
 use crate::Agent;
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use shared_types::services::{self, HELLO_TICK, RunId, STOP_TICK};
 use shared_types::{AgentConfig, Command, Sensing};
@@ -131,12 +132,12 @@ pub fn run_agent(
         .map_err(failed("ready notifier"))?;
 
     let alive = || services::live_server_pid(run).is_some();
-    // Whether anything woke us before the timeout.
-    let wait = |d: Duration| {
-        listener
-            .timed_wait(|_| {}, d)
-            .map(|n| n > 0)
-            .map_err(failed("wait"))
+    // Whether anything woke us before the timeout. A signal (SIGSTOP/SIGCONT, a debugger)
+    // interrupting the wait is no error: it counts as a timeout.
+    let wait = |d: Duration| match listener.timed_wait(|_| {}, d) {
+        Ok(n) => Ok(n > 0),
+        Err(ListenerWaitError::InterruptSignal) => Ok(false),
+        Err(e) => Err(AgentError::Failed(format!("wait: {e:?}"))),
     };
 
     // Join: the server sends the configuration (and a wake-up) until we say hello.

@@ -482,3 +482,66 @@ fn an_agent_started_by_hand_joins_a_waiting_server() {
     assert_eq!(sm["trajectory_digest"], solo.trajectory_digest.as_str());
     srv.assert_clean(&["byhand"]);
 }
+
+#[test]
+fn a_hung_agent_costs_missed_ticks_and_recovers() {
+    let srv = Server::new("hung");
+    let out = srv.runs.path("s.json");
+    let sc = scenario_path("sec7-comparison");
+    let mut child = srv.spawn(&[
+        "run",
+        s(&sc),
+        "--duration",
+        "150",
+        "--no-record",
+        "--quiet",
+        "--tick-timeout-ms",
+        "50",
+        "--run-id",
+        "hung",
+        "--summary",
+        s(&out),
+    ]);
+    let pid = child.id();
+    assert!(wait_until(Duration::from_secs(30), || children_named(
+        pid,
+        "robot-agent"
+    )
+    .len()
+        == 10));
+    std::thread::sleep(Duration::from_millis(200));
+    let victim = children_named(pid, "robot-agent")
+        .into_iter()
+        .find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                c.split('\0')
+                    .collect::<Vec<_>>()
+                    .windows(2)
+                    .any(|w| w == ["--id", "5"])
+            })
+        })
+        .expect("agent 5 runs");
+    kill(victim, "STOP");
+    std::thread::sleep(Duration::from_millis(600));
+    kill(victim, "CONT");
+    assert!(child.wait().unwrap().success());
+    let sm = summary(&out);
+    let r5 = &sm["per_robot"][5];
+    let missed = r5["missed_commands"].as_u64().unwrap();
+    assert!(
+        missed >= 3,
+        "stopped for 600 ms at a 50 ms tick timeout: {missed}"
+    );
+    assert_eq!(r5["agent_down"], 0, "a hung agent is not a dead one");
+    assert_eq!(r5["reached"], true, "it moves again after SIGCONT");
+    for (i, r) in sm["per_robot"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != 5)
+    {
+        assert_eq!(r["missed_commands"], 0, "robot {i}");
+    }
+    srv.assert_clean(&["hung"]);
+}

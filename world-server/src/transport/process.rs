@@ -9,7 +9,7 @@
 
 use super::{AgentLink, LinkError, LinkEvent, LinkEventKind};
 use crate::runs;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -335,14 +335,16 @@ impl Session {
         let ids = &mut self.ids;
         ids.clear();
         let record = |a: EventActivation| ids.push(a.id.as_value());
-        if timeout.is_zero() {
-            self.ready
-                .try_wait(record)
-                .map_err(err("waiting for commands"))?;
+        // A signal interrupting the wait (SIGTERM on its way to the stop flag, SIGCHLD) is
+        // no error: whatever arrived is read below, the rest on the next wait.
+        let waited = if timeout.is_zero() {
+            self.ready.try_wait(record)
         } else {
-            self.ready
-                .timed_wait(record, timeout)
-                .map_err(err("waiting for commands"))?;
+            self.ready.timed_wait(record, timeout)
+        };
+        match waited {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(LinkError(format!("waiting for commands: {e:?}"))),
         }
         let mut arrived = 0;
         for &id in &self.ids {
