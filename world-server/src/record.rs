@@ -97,11 +97,12 @@ pub struct ProcessRecording {
 impl ProcessRecording {
     /// Writes `run.json`, creates the frame service, starts `recorder --run ID --out FILE`
     /// and waits until it listens, so it sees the first tick.
+    /// `spawn`: the output file and recorder executable, or `None` to only publish frames
+    /// (a recorder may attach by hand with `recorder --run ID --out FILE`).
     pub fn start(
         run: &shared_types::services::RunId,
         info: &WorldInfo,
-        out: &Path,
-        recorder_bin: &Path,
+        spawn: Option<(&Path, &Path)>,
         opts: RecordOptions,
         timeout: std::time::Duration,
     ) -> Result<Self, String> {
@@ -132,6 +133,14 @@ impl ProcessRecording {
             .initial_max_slice_len(n.max(1))
             .create()
             .map_err(|e| format!("cannot create the frame publisher: {e:?}"))?;
+        let Some((out, recorder_bin)) = spawn else {
+            return Ok(Self {
+                publisher,
+                child: None,
+                run: run.clone(),
+                _node: node,
+            });
+        };
         let child = std::process::Command::new(recorder_bin)
             .args(["--run", run.as_str(), "--out"])
             .arg(out)

@@ -154,28 +154,29 @@ pub fn run(
                 .ok_or_else(|| RunError("process agents need process options".into()))?;
             po.lockstep = opts.timing == Timing::Lockstep;
             let _dir = RunDir::create(&po.run).map_err(RunError)?;
-            let mut rec = match &opts.record {
-                Some(r) => Some(
-                    ProcessRecording::start(
-                        &po.run,
-                        &world_info(scenario, settings(scenario, opts)),
-                        &r.path,
-                        &r.recorder_bin,
-                        r.options,
-                        po.join_timeout,
-                    )
-                    .map_err(|e| RunError(format!("the recorder could not be started: {e}")))?,
-                ),
-                None => None,
-            };
+            // Frames are always published in process runs, so a recorder can attach by hand;
+            // with recording on, the server starts one and waits until it listens.
+            let spawn = opts
+                .record
+                .as_ref()
+                .map(|r| (r.path.as_path(), r.recorder_bin.as_path()));
+            let options = opts
+                .record
+                .as_ref()
+                .map_or_else(RecordOptions::default, |r| r.options);
+            let mut rec = ProcessRecording::start(
+                &po.run,
+                &world_info(scenario, settings(scenario, opts)),
+                spawn,
+                options,
+                po.join_timeout,
+            )
+            .map_err(|e| RunError(format!("the recorder could not be started: {e}")))?;
             let mut link = ProcessAgents::start(&scenario.agent_configs(), po)
                 .map_err(|e| RunError(format!("the agents could not be started: {e}")))?;
-            let sink = rec.as_mut().map(|r| r as &mut dyn FrameSink);
-            let mut summary = run_with_link(scenario, &mut link, sink, opts, observer)?;
+            let mut summary = run_with_link(scenario, &mut link, Some(&mut rec), opts, observer)?;
             drop(link);
-            if let Some(r) = rec.as_mut() {
-                summary.recorder = r.finish(Duration::from_secs(30));
-            }
+            summary.recorder = rec.finish(Duration::from_secs(30));
             Ok(summary)
         }
     }
