@@ -403,17 +403,48 @@ fn a_recorder_attaches_to_a_running_server_by_hand() {
     let runs = dir.path("runs");
     let sc = scenario_path("sec7-comparison");
     let mut server = Command::new(bin("world-server"))
-        .args(["run", s(&sc), "--mode", "realtime", "--duration", "4", "--no-record", "--quiet", "--run-id", "attach"])
+        .args([
+            "run",
+            s(&sc),
+            "--mode",
+            "realtime",
+            "--duration",
+            "4",
+            "--no-record",
+            "--quiet",
+            "--run-id",
+            "attach",
+        ])
         .env(shared_types::services::RUNS_DIR_ENV, &runs)
         .spawn()
         .unwrap();
-    assert!(wait_until(Duration::from_secs(30), || children_named(server.id(), "robot-agent").len() == 10));
-    let rec = Command::new(bin("recorder")).args(["--run", "attach", "--out", s(&mcap)]).env(shared_types::services::RUNS_DIR_ENV, &runs).output().unwrap();
-    assert!(rec.status.success(), "{}", String::from_utf8_lossy(&rec.stderr));
+    assert!(wait_until(Duration::from_secs(30), || children_named(
+        server.id(),
+        "robot-agent"
+    )
+    .len()
+        == 10));
+    let rec = Command::new(bin("recorder"))
+        .args(["--run", "attach", "--out", s(&mcap)])
+        .env(shared_types::services::RUNS_DIR_ENV, &runs)
+        .output()
+        .unwrap();
+    assert!(
+        rec.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rec.stderr)
+    );
     assert!(server.wait().unwrap().success());
     let msgs = messages(&mcap);
-    assert!(msgs["/robots/markers"].len() > 20, "frames recorded after attaching");
+    assert!(
+        msgs["/robots/markers"].len() > 20,
+        "frames recorded after attaching"
+    );
     let last: Value = serde_json::from_slice(&msgs["/robots/state"].last().unwrap().1).unwrap();
     assert_eq!(last["tick"], 400, "it recorded to the end of the run");
-    assert!(wait_until(Duration::from_secs(2), || !Path::new("/tmp/rdv/attach").exists()), "run root left behind");
+    assert!(
+        wait_until(Duration::from_secs(2), || !Path::new("/tmp/rdv/attach")
+            .exists()),
+        "run root left behind"
+    );
 }

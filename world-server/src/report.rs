@@ -117,6 +117,17 @@ pub fn table(s: &RunSummary) -> String {
     for (k, v) in rows {
         let _ = writeln!(out, "  {k:<18} {v}");
     }
+    if let Some(r) = &s.recorder {
+        let _ = writeln!(
+            out,
+            "  {:<18} {} ({} frames, {} dropped, {:.1} MB)",
+            "recording",
+            r.path,
+            r.frames,
+            r.dropped,
+            r.bytes as f64 / 1e6
+        );
+    }
     let modes = dominant_modes(s);
     if !modes.is_empty() {
         let total: u64 = modes.iter().map(|m| m.1).sum();
