@@ -11,8 +11,16 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Frames the service buffers for the recorder (0.64 s at 100 Hz).
-pub const FRAME_BUFFER: usize = 64;
+/// Shared memory one subscriber's frame buffer may take.
+const FRAME_BUFFER_BYTES: usize = 32 << 20;
+
+/// Frames the service buffers for the recorder with `robots` robots: as many as fit in
+/// 32 MiB, between 64 and 8192 (at 10 robots, 8192 frames cover 82 s at 100 Hz; at 256
+/// robots, about 5 s). A short lockstep run fits whole, so the recorder cannot drop any of it
+/// however far it falls behind; the server never waits for it.
+pub fn frame_buffer(robots: usize) -> usize {
+    (FRAME_BUFFER_BYTES / (std::mem::size_of::<RobotFrame>() * robots.max(1))).clamp(64, 8192)
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum LiveError {
@@ -49,6 +57,7 @@ pub fn record_run(
         )));
     }
     let info = read_run_info(run)?;
+    let info_robots = info.robots;
     let cfg = services::iox_config(run, info.robots).map_err(LiveError::Failed)?;
     let node = NodeBuilder::new()
         .config(&cfg)
@@ -75,7 +84,7 @@ pub fn record_run(
     };
     let sub = svc
         .subscriber_builder()
-        .buffer_size(FRAME_BUFFER)
+        .buffer_size(frame_buffer(info_robots))
         .create()
         .map_err(failed("frame subscriber"))?;
     let mut rec = Recording::create(out, info, opts)

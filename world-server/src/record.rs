@@ -125,7 +125,7 @@ impl ProcessRecording {
             .max_publishers(1)
             .max_subscribers(2)
             .max_nodes(4)
-            .subscriber_max_buffer_size(recorder::live::FRAME_BUFFER)
+            .subscriber_max_buffer_size(recorder::live::frame_buffer(n))
             .create()
             .map_err(|e| format!("cannot create the frame service: {e:?}"))?;
         let publisher = svc
