@@ -42,6 +42,8 @@ pub fn metrics_schema() -> Value {
             "min_robot_distance": num,
             "min_obstacle_distance": num,
             "tick_latency_us": num,
+            "staleness_ticks": num,
+            "staleness_us": num,
             "agents_down": {"type": "integer"},
             "recorder_dropped": {"type": "integer"}
         }

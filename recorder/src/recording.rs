@@ -264,6 +264,8 @@ impl Recording {
                 "min_robot_distance": json::finite(h.min_robot_distance, -1.0),
                 "min_obstacle_distance": json::finite(h.min_obstacle_distance, -1.0),
                 "tick_latency_us": json::finite(h.tick_latency_us, 0.0),
+                "staleness_ticks": json::finite(h.staleness_ticks, 0.0),
+                "staleness_us": json::finite(h.staleness_us, 0.0),
                 "agents_down": down,
                 "recorder_dropped": self.dropped,
             });

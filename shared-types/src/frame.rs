@@ -48,6 +48,10 @@ pub struct FrameHeader {
     pub min_obstacle_distance: f64,
     /// Wall time of the previous tick.
     pub tick_latency_us: f64,
+    /// Realtime: mean age of this tick's applied commands, in ticks and microseconds
+    /// (0 in lockstep, where every command answers its own tick).
+    pub staleness_ticks: f64,
+    pub staleness_us: f64,
     /// 1 on the last frame of a run.
     pub last: u32,
     pub _reserved: u32,

@@ -272,6 +272,7 @@ pub fn run_with_link(
                     age as f64 * dt * 1e6
                 };
                 staleness.record(i, age, us);
+                rec.note_staleness(age, us);
             }
             if rec.on {
                 rec.commands[i] = if matches!(applied, Applied::Ok(_)) {
@@ -420,6 +421,8 @@ struct FrameBuffers {
     /// This tick's command was dropped by fault injection.
     dropped: Vec<bool>,
     frames: Vec<RobotFrame>,
+    /// Sum of this tick's command ages (ticks, us) and how many.
+    staleness: (f64, f64, usize),
 }
 
 impl FrameBuffers {
@@ -433,6 +436,15 @@ impl FrameBuffers {
             down: vec![false; n],
             dropped: vec![false; n],
             frames: vec![RobotFrame::default(); n],
+            staleness: (0.0, 0.0, 0),
+        }
+    }
+
+    fn note_staleness(&mut self, ticks: u64, us: f64) {
+        if self.on {
+            self.staleness.0 += ticks as f64;
+            self.staleness.1 += us;
+            self.staleness.2 += 1;
         }
     }
 
@@ -517,6 +529,9 @@ impl FrameBuffers {
             min_robot_distance: metrics.min_robot_distance,
             min_obstacle_distance: metrics.min_obstacle_distance,
             tick_latency_us: latency_us,
+            staleness_ticks: std::mem::take(&mut self.staleness.0) / self.staleness.2.max(1) as f64,
+            staleness_us: std::mem::take(&mut self.staleness.1)
+                / std::mem::take(&mut self.staleness.2).max(1) as f64,
             last: last as u32,
             _reserved: 0,
         }
