@@ -442,6 +442,16 @@ fn a_recorder_attaches_to_a_running_server_by_hand() {
     );
     let last: Value = serde_json::from_slice(&msgs["/robots/state"].last().unwrap().1).unwrap();
     assert_eq!(last["tick"], 400, "it recorded to the end of the run");
+    // A realtime run: /metrics carries how old the applied commands were.
+    let stale = msgs["/metrics"]
+        .iter()
+        .map(|(_, d)| {
+            serde_json::from_slice::<Value>(d).unwrap()["staleness_us"]
+                .as_f64()
+                .unwrap()
+        })
+        .fold(0.0, f64::max);
+    assert!(stale > 0.0, "realtime staleness in /metrics");
     assert!(
         wait_until(Duration::from_secs(2), || !Path::new("/tmp/rdv/attach")
             .exists()),
