@@ -90,6 +90,19 @@ pub fn children_named(pid: u32, comm: &str) -> Vec<u32> {
     out
 }
 
+/// The `robot-agent` child of `server` that runs robot `id` (its command line names `--id id`).
+pub fn agent_with_id(server: u32, id: u32) -> Option<u32> {
+    let id = id.to_string();
+    children_named(server, "robot-agent").into_iter().find(|p| {
+        std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+            c.split('\0')
+                .collect::<Vec<_>>()
+                .windows(2)
+                .any(|w| w[0] == "--id" && w[1] == id)
+        })
+    })
+}
+
 /// `(comm, state, ppid)` of a process, from `/proc/<pid>/stat`.
 pub fn proc_stat(pid: u32) -> Option<(String, char, u32)> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;

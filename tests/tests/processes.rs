@@ -3,7 +3,8 @@
 //! checks that nothing of its runs is left behind.
 
 use rendezvous_tests::{
-    Scratch, bin, children_named, kill, load, run_in_process, running, scenario_path, wait_until,
+    Scratch, agent_with_id, bin, children_named, kill, load, run_in_process, running,
+    scenario_path, wait_until,
 };
 use serde_json::Value;
 use shared_types::ControllerKind;
@@ -162,17 +163,7 @@ fn kill_one_agent(srv: &Server, out: &Path, run_id: &str, extra: &[&str]) -> Val
     );
     std::thread::sleep(Duration::from_millis(300));
     // Robot 3's agent: its command line names `--id 3`.
-    let victim = children_named(pid, "robot-agent")
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
-                c.split('\0')
-                    .collect::<Vec<_>>()
-                    .windows(2)
-                    .any(|w| w == ["--id", "3"])
-            })
-        })
-        .expect("agent 3 runs");
+    let victim = agent_with_id(pid, 3).expect("agent 3 runs");
     kill(victim, "KILL");
     let status = child.wait().unwrap();
     assert!(status.success(), "the run completes: {status}");
@@ -510,17 +501,7 @@ fn a_hung_agent_costs_missed_ticks_and_recovers() {
     .len()
         == 10));
     std::thread::sleep(Duration::from_millis(200));
-    let victim = children_named(pid, "robot-agent")
-        .into_iter()
-        .find(|p| {
-            std::fs::read_to_string(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
-                c.split('\0')
-                    .collect::<Vec<_>>()
-                    .windows(2)
-                    .any(|w| w == ["--id", "5"])
-            })
-        })
-        .expect("agent 5 runs");
+    let victim = agent_with_id(pid, 5).expect("agent 5 runs");
     kill(victim, "STOP");
     std::thread::sleep(Duration::from_millis(600));
     kill(victim, "CONT");

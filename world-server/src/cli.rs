@@ -288,19 +288,43 @@ pub fn benchmark(
     Ok(0)
 }
 
-/// `world-server sweep`'s arguments.
+/// `world-server sweep`'s arguments (also its command line).
+#[derive(clap::Args, Debug)]
 pub struct SweepRequest {
+    /// Scenario file.
     pub scenario: PathBuf,
+    /// Controller variants (`kind` or `kind:circulation`), comma-separated.
+    #[arg(long, value_delimiter = ',')]
     pub controllers: Vec<String>,
+    /// Seeds: `1..20` (inclusive) or `1,5,9`.
+    #[arg(long)]
     pub seeds: Option<String>,
+    /// Sensing delays in ticks.
+    #[arg(long, value_delimiter = ',')]
     pub delay_ticks: Vec<u32>,
+    /// Command drop probabilities.
+    #[arg(long, value_delimiter = ',')]
     pub drop: Vec<f64>,
+    /// Noise levels (standard deviation on sensed positions).
+    #[arg(long, value_delimiter = ',')]
     pub noise: Vec<f64>,
+    /// Sensing ranges.
+    #[arg(long, value_delimiter = ',')]
     pub sensing_range: Vec<f64>,
+    /// Simulated seconds per run, replacing `[world].duration`.
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
+    /// Command delay in ticks for every run.
+    #[arg(long)]
     pub command_delay_ticks: Option<u32>,
+    /// Runs at once [default: the number of cores].
+    #[arg(long)]
     pub jobs: Option<usize>,
+    /// Output folder.
+    #[arg(long)]
     pub out: PathBuf,
+    /// No progress bar and no table.
+    #[arg(long)]
     pub quiet: bool,
 }
 

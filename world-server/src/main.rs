@@ -64,43 +64,7 @@ enum Command {
     /// Run one scenario over every combination of controllers, seeds, delays, drop rates,
     /// noise levels and sensing ranges (in-process, lockstep), write `runs.csv` and plots.
     /// A flag left out keeps the scenario's value.
-    Sweep {
-        /// Scenario file.
-        scenario: PathBuf,
-        /// Controller variants (`kind` or `kind:circulation`), comma-separated.
-        #[arg(long, value_delimiter = ',')]
-        controllers: Vec<String>,
-        /// Seeds: `1..20` (inclusive) or `1,5,9`.
-        #[arg(long)]
-        seeds: Option<String>,
-        /// Sensing delays in ticks.
-        #[arg(long, value_delimiter = ',')]
-        delay_ticks: Vec<u32>,
-        /// Command drop probabilities.
-        #[arg(long, value_delimiter = ',')]
-        drop: Vec<f64>,
-        /// Noise levels (standard deviation on sensed positions).
-        #[arg(long, value_delimiter = ',')]
-        noise: Vec<f64>,
-        /// Sensing ranges.
-        #[arg(long, value_delimiter = ',')]
-        sensing_range: Vec<f64>,
-        /// Simulated seconds per run, replacing `[world].duration`.
-        #[arg(long, allow_negative_numbers = true)]
-        duration: Option<f64>,
-        /// Command delay in ticks for every run.
-        #[arg(long)]
-        command_delay_ticks: Option<u32>,
-        /// Runs at once [default: the number of cores].
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Output folder.
-        #[arg(long)]
-        out: PathBuf,
-        /// No progress bar and no table.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Sweep(cli::SweepRequest),
     /// Measure the performance goals against baselines measured in the same run, and print a
     /// table (ratios, not absolute times, are what survives a noisy machine).
     Bench {
@@ -237,33 +201,7 @@ fn main() -> ExitCode {
         Command::Clean => cli::clean(),
         Command::Maps { count, seed, out } => cli::maps(count, seed, &out),
         Command::Bench { json, quick } => cli::bench(json.as_deref(), quick),
-        Command::Sweep {
-            scenario,
-            controllers,
-            seeds,
-            delay_ticks,
-            drop,
-            noise,
-            sensing_range,
-            duration,
-            command_delay_ticks,
-            jobs,
-            out,
-            quiet,
-        } => cli::sweep(&cli::SweepRequest {
-            scenario,
-            controllers,
-            seeds,
-            delay_ticks,
-            drop,
-            noise,
-            sensing_range,
-            duration,
-            command_delay_ticks,
-            jobs,
-            out,
-            quiet,
-        }),
+        Command::Sweep(r) => cli::sweep(&r),
         Command::Benchmark {
             dir,
             variants,

@@ -25,6 +25,8 @@ pub struct Metrics {
     /// Sim time since which every robot has been within the reach radius.
     consensus_since: Option<f64>,
     pub reached_now: usize,
+    /// Which robots are within the reach radius now.
+    pub reached_flags: Vec<bool>,
     last: Vec<Point2>,
 }
 
@@ -48,6 +50,7 @@ impl Metrics {
             last_mode: vec![Mode::GoToGoal; n],
             consensus_since: None,
             reached_now: 0,
+            reached_flags: vec![false; n],
             last: positions.to_vec(),
         }
     }
@@ -74,10 +77,10 @@ impl Metrics {
         self.robot_robot_contacts += new as u64;
         self.prev_contacts.clone_from(&frame.contacts);
 
-        self.reached_now = positions
-            .iter()
-            .filter(|x| x.distance(self.rendezvous) <= self.reach_radius)
-            .count();
+        for (flag, x) in self.reached_flags.iter_mut().zip(positions) {
+            *flag = x.distance(self.rendezvous) <= self.reach_radius;
+        }
+        self.reached_now = self.reached_flags.iter().filter(|r| **r).count();
         if self.reached_now == positions.len() {
             self.consensus_since.get_or_insert(t);
         } else {

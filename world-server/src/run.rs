@@ -489,7 +489,6 @@ impl FrameBuffers {
         latency_us: f64,
         last: bool,
     ) -> FrameHeader {
-        let mut reached = 0;
         for (i, f) in self.frames.iter_mut().enumerate() {
             let s = sensing[i];
             let mut flags = 0;
@@ -502,9 +501,8 @@ impl FrameBuffers {
             if std::mem::take(&mut self.dropped[i]) {
                 flags |= FLAG_DROPPED;
             }
-            if s.position.distance(sc.rendezvous) <= sc.reach_radius {
+            if metrics.reached_flags[i] {
                 flags |= FLAG_REACHED;
-                reached += 1;
             }
             *f = RobotFrame {
                 sensing: s,
@@ -525,7 +523,7 @@ impl FrameBuffers {
             tick,
             sim_time: t,
             robots: sensing.len() as u32,
-            reached,
+            reached: metrics.reached_now as u32,
             min_robot_distance: metrics.min_robot_distance,
             min_obstacle_distance: metrics.min_obstacle_distance,
             tick_latency_us: latency_us,

@@ -269,40 +269,29 @@ const COLORS: [plotters::style::RGBColor; 6] = [
     plotters::style::RGBColor(140, 86, 75),
 ];
 
-/// A line chart of the share of runs with every robot in against one swept value.
-pub fn share_plot(
-    series: &BTreeMap<String, Vec<(f64, f64)>>,
-    x_name: &str,
+/// One line per series of `share of runs` (0 to 1) against `x`; `markers` draws the points.
+fn share_chart(
     path: &Path,
+    caption: &str,
+    x_desc: &str,
+    x: (f64, f64),
+    series: &[(String, Vec<(f64, f64)>)],
+    markers: bool,
 ) -> Result<(), String> {
     use plotters::prelude::*;
     let e = |e: DrawingAreaErrorKind<_>| format!("{e:?}");
-    let xs: Vec<f64> = series.values().flatten().map(|p| p.0).collect();
-    let (lo, hi) = xs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-            (a.min(x), b.max(x))
-        });
-    let (lo, hi) = if hi > lo {
-        (lo, hi)
-    } else {
-        (lo - 1.0, hi + 1.0)
-    };
     let root = SVGBackend::new(path, (720, 420)).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("Runs with every robot in vs {x_name}"),
-            ("sans-serif", 18),
-        )
+        .caption(caption, ("sans-serif", 18))
         .margin(15)
         .x_label_area_size(35)
         .y_label_area_size(45)
-        .build_cartesian_2d(lo..hi, 0.0..1.05)
+        .build_cartesian_2d(x.0..x.1, 0.0..1.05)
         .map_err(e)?;
     chart
         .configure_mesh()
-        .x_desc(x_name)
+        .x_desc(x_desc)
         .y_desc("share of runs")
         .draw()
         .map_err(e)?;
@@ -313,9 +302,11 @@ pub fn share_plot(
             .map_err(e)?
             .label(name.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
-            .map_err(e)?;
+        if markers {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, c.filled())))
+                .map_err(e)?;
+        }
     }
     chart
         .configure_series_labels()
@@ -323,15 +314,41 @@ pub fn share_plot(
         .border_style(BLACK)
         .draw()
         .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    root.present().map_err(e)
+}
+
+/// A line chart of the share of runs with every robot in against one swept value.
+pub fn share_plot(
+    series: &BTreeMap<String, Vec<(f64, f64)>>,
+    x_name: &str,
+    path: &Path,
+) -> Result<(), String> {
+    let (lo, hi) = series
+        .values()
+        .flatten()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.0), b.max(p.0))
+        });
+    let x = if hi > lo {
+        (lo, hi)
+    } else {
+        (lo - 1.0, hi + 1.0)
+    };
+    let series: Vec<(String, Vec<(f64, f64)>)> =
+        series.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    share_chart(
+        path,
+        &format!("Runs with every robot in vs {x_name}"),
+        x_name,
+        x,
+        &series,
+        true,
+    )
 }
 
 /// The distribution of time to consensus per controller (runs that reached it), as
 /// cumulative curves.
 pub fn consensus_plot(rows: &[Row], path: &Path) -> Result<(), String> {
-    use plotters::prelude::*;
-    let e = |e: DrawingAreaErrorKind<_>| format!("{e:?}");
     let mut by: BTreeMap<String, (Vec<f64>, usize)> = BTreeMap::new();
     for r in rows {
         let entry = by.entry(r.controller.clone()).or_default();
@@ -341,47 +358,27 @@ pub fn consensus_plot(rows: &[Row], path: &Path) -> Result<(), String> {
         }
     }
     let t_max = rows.iter().map(|r| r.summary.sim_time).fold(1.0, f64::max);
-    let root = SVGBackend::new(path, (720, 420)).into_drawing_area();
-    root.fill(&WHITE).map_err(e)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Time to consensus (share of runs done by then)",
-            ("sans-serif", 18),
-        )
-        .margin(15)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d(0.0..t_max, 0.0..1.05)
-        .map_err(e)?;
-    chart
-        .configure_mesh()
-        .x_desc("simulated seconds")
-        .y_desc("share of runs")
-        .draw()
-        .map_err(e)?;
-    for (k, (name, (mut ts, n))) in by.into_iter().enumerate() {
-        ts.sort_by(f64::total_cmp);
-        let mut pts = vec![(0.0, 0.0)];
-        for (i, t) in ts.iter().enumerate() {
-            pts.push((*t, i as f64 / n as f64));
-            pts.push((*t, (i + 1) as f64 / n as f64));
-        }
-        pts.push((t_max, ts.len() as f64 / n as f64));
-        let c = COLORS[k % COLORS.len()];
-        chart
-            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-            .map_err(e)?
-            .label(name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
-    root.present().map_err(e)?;
-    Ok(())
+    let series: Vec<(String, Vec<(f64, f64)>)> = by
+        .into_iter()
+        .map(|(name, (mut ts, n))| {
+            ts.sort_by(f64::total_cmp);
+            let mut pts = vec![(0.0, 0.0)];
+            for (i, t) in ts.iter().enumerate() {
+                pts.push((*t, i as f64 / n as f64));
+                pts.push((*t, (i + 1) as f64 / n as f64));
+            }
+            pts.push((t_max, ts.len() as f64 / n as f64));
+            (name, pts)
+        })
+        .collect();
+    share_chart(
+        path,
+        "Time to consensus (share of runs done by then)",
+        "simulated seconds",
+        (0.0, t_max),
+        &series,
+        false,
+    )
 }
 
 /// Writes `runs.csv` and the plots into `dir`; returns the files written.
