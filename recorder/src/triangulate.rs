@@ -65,16 +65,7 @@ mod tests {
 
     #[test]
     fn u_cup_is_covered_exactly() {
-        let cup = [
-            [58.0, 24.0],
-            [62.0, 24.0],
-            [62.0, 34.0],
-            [72.0, 34.0],
-            [72.0, 24.0],
-            [76.0, 24.0],
-            [76.0, 38.0],
-            [58.0, 38.0],
-        ];
+        let cup = shared_types::fixtures::FIG8_CUP;
         let t = triangulate(&cup);
         assert_eq!(t.len(), 6);
         // 18 x 14 outer box minus the 10 x 10 cavity.

@@ -160,11 +160,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn nsb_at_the_pcc_is_stuck() {
-        // On the top face's offset line, level with the goal: u_GTG is parallel to the
-        // normal, so N(p_ob) u_GTG = 0 and only the (zero at d) avoidance term remains.
-        let cfg = config(ControllerKind::Nsb, Circulation::Paper);
+    /// On the top face's offset line of Fig. 4's obstacle, level with the goal (Eq. 34).
+    fn at_the_pcc() -> Sensing {
         let mut s = sensing_at(Point2::new(40.0, 61.9));
         s.has_obstacle = 1;
         s.obstacle = SensedObstacle {
@@ -172,6 +169,15 @@ mod tests {
             normal: Point2::new(0.0, 1.0),
             distance: 1.9,
         };
+        s
+    }
+
+    #[test]
+    fn nsb_at_the_pcc_is_stuck() {
+        // On the top face's offset line, level with the goal: u_GTG is parallel to the
+        // normal, so N(p_ob) u_GTG = 0 and only the (zero at d) avoidance term remains.
+        let cfg = config(ControllerKind::Nsb, Circulation::Paper);
+        let s = at_the_pcc();
         let (d, _) = decide(&cfg, &ControllerState::default(), &s);
         assert_eq!(d.mode, Mode::AvoidObstacle);
         assert!(d.velocity.x.abs() < 1e-12);
@@ -181,13 +187,7 @@ mod tests {
     #[test]
     fn modified_nsb_at_the_pcc_follows_the_wall() {
         let cfg = config(ControllerKind::ModifiedNsb, Circulation::Paper);
-        let mut s = sensing_at(Point2::new(40.0, 61.9));
-        s.has_obstacle = 1;
-        s.obstacle = SensedObstacle {
-            point: Point2::new(40.0, 60.0),
-            normal: Point2::new(0.0, 1.0),
-            distance: 1.9,
-        };
+        let s = at_the_pcc();
         let (d, next) = decide(&cfg, &ControllerState::default(), &s);
         assert_eq!(d.mode, Mode::FollowWall);
         assert!(

@@ -10,6 +10,7 @@ mod command;
 mod config;
 #[cfg(feature = "ipc")]
 pub mod contract;
+pub mod fixtures;
 pub mod frame;
 mod mode;
 mod point;

@@ -1,5 +1,10 @@
 //! Helpers shared by the end-to-end tests: paths, scenario loading and in-process runs.
 
+mod command;
+
+pub use command::{
+    output, read_json, run_summary, scenario_file, stderr, stdout, succeed, tool, world_server,
+};
 use std::path::{Path, PathBuf};
 use world_server::run::summary::RunSummary;
 use world_server::scenario::{Overrides, Scenario};
@@ -63,7 +68,42 @@ impl Drop for Scratch {
     }
 }
 
-fn unique() -> u64 {
+/// Waits up to 30 s until `server` has `n` robot-agent children and returns their pids; fails
+/// the test (naming how many started) otherwise.
+pub fn await_agents(server: u32, n: usize) -> Vec<u32> {
+    let mut seen = Vec::new();
+    let started = wait_until(std::time::Duration::from_secs(30), || {
+        seen = children_named(server, "robot-agent");
+        seen.len() == n
+    });
+    assert!(started, "{} of {n} agents started within 30 s", seen.len());
+    seen
+}
+
+/// Fails the test if anything of the runs `run_ids` is left behind: any folder in
+/// `runs_dir`, shared memory named with a run's prefix, or a run's iceoryx2 root.
+pub fn assert_nothing_left(runs_dir: &Path, run_ids: &[&str]) {
+    let left: Vec<PathBuf> = std::fs::read_dir(runs_dir)
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "run folders left: {left:?}");
+    for id in run_ids {
+        let run = shared_types::services::RunId::parse(id).expect("a valid run id");
+        let prefix = run.prefix();
+        let shm: Vec<String> = std::fs::read_dir("/dev/shm")
+            .expect("/dev/shm is readable")
+            .flatten()
+            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+            .filter(|f| f.starts_with(&prefix))
+            .collect();
+        assert!(shm.is_empty(), "shared memory left for run {id}: {shm:?}");
+        let root = shared_types::services::iox_root(&run);
+        assert!(!root.exists(), "iceoryx2 root {} left", root.display());
+    }
+}
+
+/// A number no earlier call in this process returned: unique scratch and file names.
+pub fn unique() -> u64 {
     use std::sync::atomic::{AtomicU64, Ordering};
     static N: AtomicU64 = AtomicU64::new(0);
     N.fetch_add(1, Ordering::Relaxed)

@@ -1,9 +1,8 @@
 //! The recorded velocity (`/robots/state` `vx, vy`, the black arrow) is the one the world
 //! integrated: under dropped commands every recorded step is `dt *` the recorded velocity.
 
-use rendezvous_tests::{Scratch, bin, scenario_path};
+use rendezvous_tests::{Scratch, scenario_path, succeed, tool};
 use serde_json::Value;
-use std::process::Command;
 
 /// Every `/robots/state` message of a recording, in file order.
 fn states(path: &std::path::Path) -> Vec<Value> {
@@ -27,30 +26,25 @@ fn recorded_velocity_is_what_the_world_integrated_under_drops() {
     let dir = Scratch::new("applied-vel");
     let mcap = dir.path("drop.mcap");
     let sc = scenario_path("sec7-comparison");
-    let out = Command::new(bin("world-server"))
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--agents",
-            "in-process",
-            "--quiet",
-        ])
-        .args([
-            "--duration",
-            "5",
-            "--drop",
-            "0.5",
-            "--record-rate-hz",
-            "100",
-        ])
-        .arg("--record")
-        .arg(&mcap)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        tool("world-server")
+            .args([
+                "run",
+                sc.to_str().unwrap(),
+                "--agents",
+                "in-process",
+                "--quiet",
+            ])
+            .args([
+                "--duration",
+                "5",
+                "--drop",
+                "0.5",
+                "--record-rate-hz",
+                "100",
+            ])
+            .arg("--record")
+            .arg(&mcap),
     );
     let states = states(&mcap);
     assert_eq!(

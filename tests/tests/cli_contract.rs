@@ -1,40 +1,19 @@
 //! `world-server run` as `shared/spec/run-contract.md` specifies it: flags, exit codes and
 //! the summary JSON field for field.
 
-use rendezvous_tests::{Scratch, bin, scenario_path};
+use rendezvous_tests::{
+    Scratch, read_json, run_summary, scenario_file, scenario_path, stderr, succeed, tool,
+    world_server,
+};
 use serde_json::Value;
-use std::process::{Command, Output};
-
-fn world_server(args: &[&str]) -> Output {
-    Command::new(bin("world-server"))
-        .args(args)
-        .output()
-        .expect("world-server starts")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Command;
 
 #[test]
 fn comparison_summary_matches_the_contract() {
     let dir = Scratch::new("contract");
-    let summary = dir.path("s.json");
-    let sc = scenario_path("sec7-comparison");
-    let out = world_server(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--agents",
-        "in-process",
-        "--no-record",
-        "--quiet",
-        "--summary",
-        summary.to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    let text = std::fs::read_to_string(&summary).unwrap();
+    let s = run_summary(&dir, "sec7-comparison", &["--agents", "in-process"]);
+    let text = s.to_string();
     assert!(!text.contains("NaN") && !text.contains("Infinity"));
-    let s: Value = serde_json::from_str(&text).unwrap();
 
     assert_eq!(s["format"], "rendezvous-run-summary/1");
     assert_eq!(s["scenario"], "sec7-comparison");
@@ -88,26 +67,20 @@ fn comparison_summary_matches_the_contract() {
 #[test]
 fn overrides_apply() {
     let dir = Scratch::new("overrides");
-    let summary = dir.path("s.json");
-    let sc = scenario_path("sec7-comparison");
-    let out = world_server(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--agents",
-        "in-process",
-        "--no-record",
-        "--quiet",
-        "--controller",
-        "nsb",
-        "--duration",
-        "2.5",
-        "--seed",
-        "5",
-        "--summary",
-        summary.to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = run_summary(
+        &dir,
+        "sec7-comparison",
+        &[
+            "--agents",
+            "in-process",
+            "--controller",
+            "nsb",
+            "--duration",
+            "2.5",
+            "--seed",
+            "5",
+        ],
+    );
     assert_eq!(s["controller"], "nsb");
     assert_eq!(s["ticks"], 250);
     assert_eq!(s["seed"], 5);
@@ -115,17 +88,16 @@ fn overrides_apply() {
 
 #[test]
 fn table_and_progress_are_shown_unless_quiet() {
-    let sc = scenario_path("fig4-nsb-single");
-    let out = world_server(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--agents",
-        "in-process",
-        "--no-record",
-        "--duration",
-        "1",
-    ]);
-    assert_eq!(out.status.code(), Some(0));
+    let sc = scenario_file("fig4-nsb-single");
+    let run = |extra: &[&str]| {
+        succeed(
+            tool("world-server")
+                .args(["run", &sc, "--agents", "in-process", "--no-record"])
+                .args(["--duration", "1"])
+                .args(extra),
+        )
+    };
+    let out = run(&[]);
     let table = String::from_utf8_lossy(&out.stdout);
     for row in [
         "robots reached",
@@ -136,17 +108,7 @@ fn table_and_progress_are_shown_unless_quiet() {
     ] {
         assert!(table.contains(row), "table lacks {row}:\n{table}");
     }
-    let quiet = world_server(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--agents",
-        "in-process",
-        "--no-record",
-        "--duration",
-        "1",
-        "--quiet",
-    ]);
-    assert!(quiet.stdout.is_empty());
+    assert!(run(&["--quiet"]).stdout.is_empty());
 }
 
 #[test]
@@ -175,25 +137,18 @@ fn bad_scenario_exits_2_with_file_line_and_field() {
 
 #[test]
 fn bad_flags_and_missing_files_exit_2() {
-    let sc = scenario_path("fig4-nsb-single");
-    let out = world_server(&["run", sc.to_str().unwrap(), "--controller", "pid"]);
+    let sc = scenario_file("fig4-nsb-single");
+    let out = world_server(&["run", &sc, "--controller", "pid"]);
     assert_eq!(out.status.code(), Some(2));
     let out = world_server(&["run", "no/such/file.toml", "--agents", "in-process"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("cannot read"), "{}", stderr(&out));
-    let out = world_server(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--agents",
-        "in-process",
-        "--duration",
-        "-1",
-    ]);
+    let out = world_server(&["run", &sc, "--agents", "in-process", "--duration", "-1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr(&out).contains("--duration"), "{}", stderr(&out));
     let out = world_server(&[
         "run",
-        sc.to_str().unwrap(),
+        &sc,
         "--agents",
         "in-process",
         "--summary",
@@ -204,7 +159,7 @@ fn bad_flags_and_missing_files_exit_2() {
 
 #[test]
 fn out_of_range_flags_exit_2_before_anything_starts() {
-    let sc = scenario_path("fig4-nsb-single");
+    let sc = scenario_file("fig4-nsb-single");
     for (flag, value) in [
         ("--tick-timeout-ms", "0"),
         ("--record-rate-hz", "0"),
@@ -215,7 +170,7 @@ fn out_of_range_flags_exit_2_before_anything_starts() {
         // the flag checks would fail with exit 1 instead.
         let out = world_server(&[
             "run",
-            sc.to_str().unwrap(),
+            &sc,
             "--agent-bin",
             "/no/such/robot-agent",
             "--no-record",
@@ -236,43 +191,34 @@ fn out_of_range_flags_exit_2_before_anything_starts() {
 fn agents_are_processes_by_default_and_a_missing_agent_binary_exits_1() {
     let dir = Scratch::new("default-agents");
     let summary = dir.path("s.json");
-    let sc = scenario_path("fig4-nsb-single");
+    let sc = scenario_file("fig4-nsb-single");
     let runs = dir.path("runs");
-    let out = Command::new(bin("world-server"))
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--no-record",
-            "--quiet",
-            "--duration",
-            "1",
-            "--summary",
-            summary.to_str().unwrap(),
-        ])
-        .env(shared_types::services::RUNS_DIR_ENV, &runs)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
-    assert_eq!(s["agents"], "process");
-    let out = Command::new(bin("world-server"))
-        .args([
-            "run",
-            sc.to_str().unwrap(),
-            "--no-record",
-            "--agent-bin",
-            "/no/such/robot-agent",
-        ])
-        .env(shared_types::services::RUNS_DIR_ENV, &runs)
-        .output()
-        .unwrap();
+    succeed(
+        tool("world-server")
+            .args(["run", &sc, "--no-record", "--quiet", "--duration", "1"])
+            .arg("--summary")
+            .arg(&summary)
+            .env(shared_types::services::RUNS_DIR_ENV, &runs),
+    );
+    assert_eq!(read_json(&summary)["agents"], "process");
+    let out = rendezvous_tests::output(
+        tool("world-server")
+            .args([
+                "run",
+                &sc,
+                "--no-record",
+                "--agent-bin",
+                "/no/such/robot-agent",
+            ])
+            .env(shared_types::services::RUNS_DIR_ENV, &runs),
+    );
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("not found"), "{}", stderr(&out));
 }
 
 #[test]
 fn check_describes_a_valid_scenario() {
-    let out = world_server(&["check", scenario_path("sec7-comparison").to_str().unwrap()]);
+    let out = world_server(&["check", &scenario_file("sec7-comparison")]);
     assert_eq!(out.status.code(), Some(0));
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
@@ -285,12 +231,12 @@ fn check_describes_a_valid_scenario() {
 fn sigterm_stops_the_run_and_still_writes_the_summary() {
     let dir = Scratch::new("sigterm");
     let summary = dir.path("s.json");
-    let sc = scenario_path("sec7-comparison");
+    let sc = scenario_file("sec7-comparison");
     // Realtime pacing makes the run long enough (300 s) to be stopped mid-way.
-    let mut child = Command::new(bin("world-server"))
+    let mut child = tool("world-server")
         .args([
             "run",
-            sc.to_str().unwrap(),
+            &sc,
             "--agents",
             "in-process",
             "--mode",
@@ -308,7 +254,7 @@ fn sigterm_stops_the_run_and_still_writes_the_summary() {
         .status();
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(143));
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = read_json(&summary);
     assert_eq!(s["interrupted"], true);
     assert!(s["ticks"].as_u64().unwrap() < 30_000);
     assert_eq!(s["per_robot"].as_array().unwrap().len(), 10);

@@ -3,7 +3,7 @@
 //! overruns, and agents' stderr lines prefixed with their robot.
 
 use rendezvous_tests::{
-    Scratch, agent_with_id, bin, children_named, kill, scenario_path, wait_until,
+    Scratch, agent_with_id, await_agents, bin, kill, output, scenario_path, tool,
 };
 use shared_types::services::{RUNS_DIR_ENV, RunId, iox_root};
 use std::io::Read;
@@ -33,11 +33,11 @@ fn many_robots_not_reached_fit_on_a_short_line_with_a_count() {
     let sc = dir.path("swarm64.toml");
     std::fs::write(&sc, text).unwrap();
     let summary = dir.path("s.json");
-    let out = Command::new(bin("world-server"))
-        .args(["run", s(&sc), "--agents", "in-process", "--no-record"])
-        .args(["--duration", "1", "--summary", s(&summary)])
-        .output()
-        .unwrap();
+    let out = output(
+        tool("world-server")
+            .args(["run", s(&sc), "--agents", "in-process", "--no-record"])
+            .args(["--duration", "1", "--summary", s(&summary)]),
+    );
     assert_eq!(
         out.status.code(),
         Some(0),
@@ -110,10 +110,7 @@ fn a_realtime_process_run_shows_the_down_robot_timing_and_prefixed_stderr() {
         let _ = err_pipe.read_to_string(&mut text);
         text
     });
-    let started = wait_until(Duration::from_secs(30), || {
-        children_named(pid, "robot-agent").len() == 10
-    });
-    assert!(started, "agents did not start");
+    await_agents(pid, 10);
     std::thread::sleep(Duration::from_millis(500));
     kill(agent_with_id(pid, 3).expect("agent 3 runs"), "KILL");
     let out = child.wait_with_output().unwrap();

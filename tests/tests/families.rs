@@ -2,10 +2,9 @@
 //! deterministic per seed, its obstacles meet the parameters the issue states, `open` is
 //! byte for byte the original generator, and `benchmark --families` writes its tables.
 
-use rendezvous_tests::{Scratch, bin};
+use rendezvous_tests::{Scratch, output, succeed, tool};
 use shared_types::Point2;
 use std::path::Path;
-use std::process::Command;
 use world_server::lab::families::{self, D, Family};
 use world_server::scenario::{Overrides, Scenario};
 use world_server::sim::geometry::{ObstacleMap, ObstacleSpec};
@@ -30,16 +29,7 @@ fn folder_digest(dir: &Path) -> u64 {
 }
 
 fn maps_cli(args: &[&str]) {
-    let out = Command::new(bin("world-server"))
-        .arg("maps")
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed(tool("world-server").arg("maps").args(args));
 }
 
 #[test]
@@ -244,20 +234,19 @@ fn crowd_has_30_robots_or_more_from_2_to_4_sides() {
 fn family_benchmark_writes_a_table_per_family_and_overall() {
     let tmp = Scratch::new("families-bench");
     let out = tmp.path("out");
-    let o = Command::new(bin("world-server"))
-        .args(["benchmark", "--families", "narrow,crowd", "--count", "2"])
-        .args([
-            "--variants",
-            "robust-nsb,orca",
-            "--duration",
-            "4",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    succeed(
+        tool("world-server")
+            .args(["benchmark", "--families", "narrow,crowd", "--count", "2"])
+            .args([
+                "--variants",
+                "robust-nsb,orca",
+                "--duration",
+                "4",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&out),
+    );
     let md = std::fs::read_to_string(out.join("families.md")).unwrap();
     for title in ["### narrow", "### crowd", "### all families"] {
         assert!(md.contains(title), "{title} missing:\n{md}");
@@ -275,11 +264,11 @@ fn family_benchmark_writes_a_table_per_family_and_overall() {
         csv.lines().skip(1).all(|l| !l.contains(",success,")),
         "{csv}"
     );
-    let bad = Command::new(bin("world-server"))
-        .args(["benchmark", "--families", "narrow", "--count", "0", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let bad = output(
+        tool("world-server")
+            .args(["benchmark", "--families", "narrow", "--count", "0", "--out"])
+            .arg(&out),
+    );
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--count"));
 }
@@ -288,19 +277,19 @@ fn family_benchmark_writes_a_table_per_family_and_overall() {
 fn folder_benchmark_refuses_the_generated_map_flags() {
     let tmp = Scratch::new("families-folder-flags");
     let maps = tmp.path("maps");
-    let made = Command::new(bin("world-server"))
-        .args(["maps", "--count", "1", "--out"])
-        .arg(&maps)
-        .output()
-        .unwrap();
+    let made = output(
+        tool("world-server")
+            .args(["maps", "--count", "1", "--out"])
+            .arg(&maps),
+    );
     assert!(made.status.success());
     for flag in ["--count", "--seed"] {
-        let o = Command::new(bin("world-server"))
-            .args(["benchmark", flag, "3", "--quiet", "--out"])
-            .arg(tmp.path("out"))
-            .arg(&maps)
-            .output()
-            .unwrap();
+        let o = output(
+            tool("world-server")
+                .args(["benchmark", flag, "3", "--quiet", "--out"])
+                .arg(tmp.path("out"))
+                .arg(&maps),
+        );
         assert_eq!(o.status.code(), Some(2), "{flag}");
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains("--families"), "{flag}: {err}");

@@ -1,10 +1,8 @@
 //! Fault injection: seeded, reproducible, per robot, shown in the summary, and applied in the
 //! world server so process and in-process runs still agree.
 
-use rendezvous_tests::{Scratch, bin, load, run_in_process, scenario_path};
-use serde_json::Value;
+use rendezvous_tests::{Scratch, load, read_json, run_in_process, scenario_path, succeed, tool};
 use std::path::Path;
-use std::process::Command;
 use world_server::scenario::{Overrides, Scenario};
 
 fn ov() -> Overrides {
@@ -121,28 +119,27 @@ fn per_robot_faults_from_the_scenario() {
 fn faults_are_applied_in_the_world_so_processes_agree() {
     let dir = Scratch::new("faults-proc");
     let out = dir.path("s.json");
-    let o = Command::new(bin("world-server"))
-        .args([
-            "run",
-            scenario_path("sec7-comparison").to_str().unwrap(),
-            "--duration",
-            "10",
-            "--noise",
-            "0.1",
-            "--drop",
-            "0.1",
-            "--sensing-delay-ticks",
-            "3",
-            "--no-record",
-            "--quiet",
-            "--summary",
-            out.to_str().unwrap(),
-        ])
-        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let p: Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    succeed(
+        tool("world-server")
+            .args([
+                "run",
+                scenario_path("sec7-comparison").to_str().unwrap(),
+                "--duration",
+                "10",
+                "--noise",
+                "0.1",
+                "--drop",
+                "0.1",
+                "--sensing-delay-ticks",
+                "3",
+                "--no-record",
+                "--quiet",
+                "--summary",
+                out.to_str().unwrap(),
+            ])
+            .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs")),
+    );
+    let p = read_json(&out);
     let solo = run_in_process(&load(
         "sec7-comparison",
         &Overrides {

@@ -1,10 +1,9 @@
 //! The `orca` controller: the kind parses from a scenario, runs deterministically, and one
 //! robot-agent process per robot gives the in-process digest.
 
-use rendezvous_tests::{Scratch, bin, load, run_in_process, scenario_path};
+use rendezvous_tests::{Scratch, load, run_in_process, scenario_path, succeed, tool};
 use shared_types::ControllerKind;
 use std::path::Path;
-use std::process::Command;
 use world_server::scenario::{Overrides, Scenario};
 
 fn orca(duration: f64) -> Overrides {
@@ -41,23 +40,22 @@ fn orca_processes_give_the_in_process_digest() {
     let runs = Scratch::new("orca-proc");
     let out = runs.path("orca.json");
     let run_id = "orca-digest";
-    let o = Command::new(bin("world-server"))
-        .env(shared_types::services::RUNS_DIR_ENV, runs.path("runs"))
-        .arg("run")
-        .arg(scenario_path("sec7-comparison"))
-        .args([
-            "--controller",
-            "orca",
-            "--duration",
-            "20",
-            "--no-record",
-            "--quiet",
-        ])
-        .args(["--run-id", run_id, "--summary"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    succeed(
+        tool("world-server")
+            .env(shared_types::services::RUNS_DIR_ENV, runs.path("runs"))
+            .arg("run")
+            .arg(scenario_path("sec7-comparison"))
+            .args([
+                "--controller",
+                "orca",
+                "--duration",
+                "20",
+                "--no-record",
+                "--quiet",
+            ])
+            .args(["--run-id", run_id, "--summary"])
+            .arg(&out),
+    );
     let p: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(p["agents"], "process");

@@ -3,12 +3,11 @@
 //! checks that nothing of its runs is left behind.
 
 use rendezvous_tests::{
-    Scratch, agent_with_id, bin, children_named, kill, load, run_in_process, running,
-    scenario_path, wait_until,
+    Scratch, agent_with_id, assert_nothing_left, await_agents, bin, children_named, kill, load,
+    output, read_json, run_in_process, running, scenario_path, stderr, succeed, tool, wait_until,
 };
 use serde_json::Value;
 use shared_types::ControllerKind;
-use shared_types::services::RunId;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
@@ -38,8 +37,9 @@ impl Server {
         self.runs.0.join("runs")
     }
 
-    fn run(&self, args: &[&str]) -> Output {
-        self.command(args).output().expect("world-server starts")
+    /// Runs the server to its end; fails the test unless it exits with status 0.
+    fn succeed(&self, args: &[&str]) -> Output {
+        succeed(&mut self.command(args))
     }
 
     fn spawn(&self, args: &[&str]) -> Child {
@@ -51,28 +51,12 @@ impl Server {
 
     /// Nothing of any run is left: no run folder, no shared memory with the run's prefix.
     fn assert_clean(&self, run_ids: &[&str]) {
-        let left: Vec<PathBuf> = std::fs::read_dir(self.runs_dir())
-            .map(|d| d.flatten().map(|e| e.path()).collect())
-            .unwrap_or_default();
-        assert!(left.is_empty(), "run folders left: {left:?}");
-        for id in run_ids {
-            let prefix = format!("rdv_{}_", id.replace('-', "_"));
-            let shm: Vec<String> = std::fs::read_dir("/dev/shm")
-                .unwrap()
-                .flatten()
-                .filter_map(|e| e.file_name().to_str().map(str::to_string))
-                .filter(|f| f.starts_with(&prefix))
-                .collect();
-            assert!(shm.is_empty(), "shared memory left for run {id}: {shm:?}");
-            let root = shared_types::services::iox_root(&RunId::parse(id).unwrap());
-            assert!(!root.exists(), "iceoryx2 root {} left", root.display());
-        }
+        assert_nothing_left(&self.runs_dir(), run_ids);
     }
 }
 
 fn summary(path: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(path).expect("summary written"))
-        .expect("summary is JSON")
+    read_json(path)
 }
 
 fn s(p: &Path) -> &str {
@@ -153,15 +137,7 @@ fn kill_one_agent(srv: &Server, out: &Path, run_id: &str, extra: &[&str]) -> Val
     args.extend_from_slice(extra);
     let mut child = srv.spawn(&args);
     let pid = child.id();
-    assert!(
-        wait_until(Duration::from_secs(30), || children_named(
-            pid,
-            "robot-agent"
-        )
-        .len()
-            == 10),
-        "agents did not start"
-    );
+    await_agents(pid, 10);
     std::thread::sleep(Duration::from_millis(300));
     // Robot 3's agent: its command line names `--id 3`.
     let victim = agent_with_id(pid, 3).expect("agent 3 runs");
@@ -227,12 +203,7 @@ fn a_killed_server_takes_its_agents_and_the_next_run_starts_clean() {
         "killed",
     ]);
     let pid = child.id();
-    assert!(wait_until(Duration::from_secs(30), || children_named(
-        pid,
-        "robot-agent"
-    )
-    .len()
-        == 10));
+    await_agents(pid, 10);
     std::thread::sleep(Duration::from_millis(200));
     let agents = children_named(pid, "robot-agent");
     kill(pid, "KILL");
@@ -250,7 +221,7 @@ fn a_killed_server_takes_its_agents_and_the_next_run_starts_clean() {
     );
 
     let out = srv.runs.path("next.json");
-    let next = srv.run(&[
+    let next = srv.succeed(&[
         "run",
         s(&sc),
         "--duration",
@@ -262,12 +233,7 @@ fn a_killed_server_takes_its_agents_and_the_next_run_starts_clean() {
         s(&out),
     ]);
     assert!(
-        next.status.success(),
-        "{}",
-        String::from_utf8_lossy(&next.stderr)
-    );
-    assert!(
-        String::from_utf8_lossy(&next.stderr).contains("stale run"),
+        stderr(&next).contains("stale run"),
         "the next start cleans up"
     );
     srv.assert_clean(&["killed", "next"]);
@@ -288,12 +254,7 @@ fn clean_removes_what_a_crash_left() {
         "crashed",
     ]);
     let pid = child.id();
-    assert!(wait_until(Duration::from_secs(30), || children_named(
-        pid,
-        "robot-agent"
-    )
-    .len()
-        == 1));
+    await_agents(pid, 1);
     kill(pid, "KILL");
     let _ = child.wait();
     let prefix = "rdv_crashed_";
@@ -309,8 +270,7 @@ fn clean_removes_what_a_crash_left() {
         children_named(pid, "robot-agent").is_empty()
     });
     std::thread::sleep(Duration::from_millis(300));
-    let out = srv.run(&["clean"]);
-    assert!(out.status.success());
+    let out = srv.succeed(&["clean"]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("crashed"));
     srv.assert_clean(&["crashed"]);
 }
@@ -373,7 +333,7 @@ fn realtime_reports_staleness() {
     let srv = Server::new("realtime");
     let out = srv.runs.path("s.json");
     let sc = scenario_path("sec7-comparison");
-    let o = srv.run(&[
+    srv.succeed(&[
         "run",
         s(&sc),
         "--mode",
@@ -387,7 +347,6 @@ fn realtime_reports_staleness() {
         "--summary",
         s(&out),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let sm = summary(&out);
     assert_eq!(sm["mode"], "realtime");
     assert_eq!(sm["ticks"], 200);
@@ -415,11 +374,11 @@ fn realtime_reports_staleness() {
 fn an_agent_started_by_hand_for_an_unknown_run_exits_2_quickly() {
     let runs = Scratch::new("hand");
     let start = std::time::Instant::now();
-    let out = Command::new(bin("robot-agent"))
-        .args(["--run", "nosuchrun", "--id", "0"])
-        .env(shared_types::services::RUNS_DIR_ENV, &runs.0)
-        .output()
-        .unwrap();
+    let out = output(
+        tool("robot-agent")
+            .args(["--run", "nosuchrun", "--id", "0"])
+            .env(shared_types::services::RUNS_DIR_ENV, &runs.0),
+    );
     assert_eq!(out.status.code(), Some(2));
     assert!(start.elapsed() < Duration::from_secs(1));
     assert!(
@@ -495,12 +454,7 @@ fn a_hung_agent_costs_missed_ticks_and_recovers() {
         s(&out),
     ]);
     let pid = child.id();
-    assert!(wait_until(Duration::from_secs(30), || children_named(
-        pid,
-        "robot-agent"
-    )
-    .len()
-        == 10));
+    await_agents(pid, 10);
     std::thread::sleep(Duration::from_millis(200));
     let victim = agent_with_id(pid, 5).expect("agent 5 runs");
     kill(victim, "STOP");

@@ -7,7 +7,9 @@
 //! Every run uses its own runs folder and run id and checks that nothing is left behind.
 
 use iceoryx2::prelude::ZeroCopySend;
-use rendezvous_tests::{Scratch, bin, load, root, run_in_process, scenario_path};
+use rendezvous_tests::{
+    Scratch, assert_nothing_left, bin, load, root, run_in_process, scenario_path,
+};
 use serde_json::{Value, json};
 use shared_types::contract::{AgentEvent, AgentEventKind, Control, ControlKind, Wake};
 use shared_types::services::{self, RUNS_DIR_ENV, RunId};
@@ -258,23 +260,7 @@ impl Runs {
 
     /// Nothing of the run is left: no run folder, no shared memory, no iceoryx2 root.
     fn assert_clean(&self, run_id: &str) {
-        let left: Vec<PathBuf> = std::fs::read_dir(self.dir())
-            .map(|d| d.flatten().map(|e| e.path()).collect())
-            .unwrap_or_default();
-        assert!(left.is_empty(), "run folders left: {left:?}");
-        let prefix = RunId::parse(run_id).unwrap().prefix();
-        let shm: Vec<String> = std::fs::read_dir("/dev/shm")
-            .unwrap()
-            .flatten()
-            .filter_map(|e| e.file_name().to_str().map(str::to_string))
-            .filter(|f| f.starts_with(&prefix))
-            .collect();
-        assert!(
-            shm.is_empty(),
-            "shared memory left for run {run_id}: {shm:?}"
-        );
-        let root = services::iox_root(&RunId::parse(run_id).unwrap());
-        assert!(!root.exists(), "iceoryx2 root {} left", root.display());
+        assert_nothing_left(&self.dir(), &[run_id]);
     }
 }
 

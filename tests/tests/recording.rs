@@ -6,7 +6,8 @@ mod common;
 use foxglove::messages::{FrameTransforms, SceneUpdate};
 use prost::Message;
 use rendezvous_tests::{
-    Scratch, bin, children_named, kill, outside_readers, scenario_path, wait_until,
+    Scratch, await_agents, bin, children_named, kill, output, outside_readers, read_json,
+    scenario_path, succeed, tool, wait_until,
 };
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -33,17 +34,12 @@ fn record(dir: &Scratch, scenario: &str, name: &str, extra: &[&str]) -> (PathBuf
         s(&summary),
     ];
     args.extend_from_slice(extra);
-    let out = Command::new(bin("world-server"))
-        .args(&args)
-        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        tool("world-server")
+            .args(&args)
+            .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs")),
     );
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let v = read_json(&summary);
     (mcap, v)
 }
 
@@ -263,12 +259,7 @@ fn a_recorder_that_dies_is_reported_and_salvage_restores_its_file_whole() {
         .spawn()
         .unwrap();
     let pid = server.id();
-    assert!(wait_until(Duration::from_secs(30), || children_named(
-        pid,
-        "robot-agent"
-    )
-    .len()
-        == 10));
+    await_agents(pid, 10);
     std::thread::sleep(Duration::from_millis(3000));
     let rec = children_named(pid, "recorder")[0];
     kill(rec, "KILL");
@@ -282,7 +273,7 @@ fn a_recorder_that_dies_is_reported_and_salvage_restores_its_file_whole() {
         Some(1),
         "the run finishes, then fails: {stderr}"
     );
-    let sm: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let sm = read_json(&summary);
     assert_eq!(sm["ticks"], 600, "the simulation ran to its end");
     let r = &sm["recorder"];
     assert_eq!(r["died"], true, "{r}");
@@ -313,15 +304,7 @@ fn a_recorder_that_dies_is_reported_and_salvage_restores_its_file_whole() {
 fn salvage_restores(dir: &Scratch, partial: &Path, st: &Value) {
     let readers = outside_readers();
     let fixed = dir.path("fixed.mcap");
-    let out = Command::new(bin("recorder"))
-        .args(["salvage", s(partial), s(&fixed)])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed(tool("recorder").args(["salvage", s(partial), s(&fixed)]));
     let js = readers.node_report(&fixed, "indexed");
     assert_eq!(
         js["counts"], st["counts"],
@@ -339,19 +322,13 @@ fn salvage_restores(dir: &Scratch, partial: &Path, st: &Value) {
     }
     assert_eq!(py["metadata"], serde_json::json!(["rendezvous_run"]));
     let svg = dir.path("fixed.svg");
-    let out = Command::new(bin("recorder"))
-        .args(["plot", s(&fixed), "-o", s(&svg)])
-        .output()
-        .unwrap();
+    let out = output(tool("recorder").args(["plot", s(&fixed), "-o", s(&svg)]));
     assert!(
         out.status.success(),
         "plot reads what salvage wrote: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let again = Command::new(bin("recorder"))
-        .args(["salvage", s(partial), s(&fixed)])
-        .output()
-        .unwrap();
+    let again = output(tool("recorder").args(["salvage", s(partial), s(&fixed)]));
     assert_eq!(
         again.status.code(),
         Some(2),
@@ -381,15 +358,7 @@ fn plot_draws_obstacles_trajectories_and_outcomes() {
         "NSB leaves robots behind, so both markers appear"
     );
     let svg = dir.path("run.svg");
-    let out = Command::new(bin("recorder"))
-        .args(["plot", s(&mcap), "-o", s(&svg)])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed(tool("recorder").args(["plot", s(&mcap), "-o", s(&svg)]));
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with("<svg"));
     assert!(text.matches("<polygon").count() >= 4, "4 obstacles drawn");
@@ -404,15 +373,7 @@ fn plot_draws_obstacles_trajectories_and_outcomes() {
     // Crosses (two lines each) mark robots that did not arrive.
     assert!(text.matches("<line").count() >= 2 * (10 - reached as usize));
     let png = dir.path("run.png");
-    let out = Command::new(bin("recorder"))
-        .args(["plot", s(&mcap), "-o", s(&png)])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed(tool("recorder").args(["plot", s(&mcap), "-o", s(&png)]));
     assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
 }
 
@@ -471,15 +432,10 @@ fn a_recorder_attaches_to_a_running_server_by_hand() {
     )
     .len()
         == 10));
-    let rec = Command::new(bin("recorder"))
-        .args(["--run", "attach", "--out", s(&mcap)])
-        .env(shared_types::services::RUNS_DIR_ENV, &runs)
-        .output()
-        .unwrap();
-    assert!(
-        rec.status.success(),
-        "{}",
-        String::from_utf8_lossy(&rec.stderr)
+    succeed(
+        tool("recorder")
+            .args(["--run", "attach", "--out", s(&mcap)])
+            .env(shared_types::services::RUNS_DIR_ENV, &runs),
     );
     assert!(server.wait().unwrap().success());
     let msgs = messages(&mcap);

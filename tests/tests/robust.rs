@@ -2,10 +2,9 @@
 //! has its structure, and for each failure mode of the paper's rule a small case that
 //! `robust-nsb` gets through.
 
-use rendezvous_tests::{Scratch, bin, load, run_in_process};
+use rendezvous_tests::{Scratch, load, output, run_in_process, succeed, tool};
 use serde_json::Value;
 use shared_types::{Circulation, ControllerKind};
-use std::process::Command;
 use world_server::lab::benchmark::Outcome;
 use world_server::run::summary::RunSummary;
 use world_server::scenario::Overrides;
@@ -180,19 +179,15 @@ fn maps_are_the_same_files_for_the_same_seed() {
     let dir = Scratch::new("maps");
     let write = |sub: &str, seed: &str| {
         let out = dir.path(sub);
-        let o = Command::new(bin("world-server"))
-            .args([
-                "maps",
-                "--count",
-                "6",
-                "--seed",
-                seed,
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        succeed(tool("world-server").args([
+            "maps",
+            "--count",
+            "6",
+            "--seed",
+            seed,
+            "--out",
+            out.to_str().unwrap(),
+        ]));
         let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&out)
             .unwrap()
             .flatten()
@@ -226,33 +221,26 @@ fn maps_are_the_same_files_for_the_same_seed() {
 fn a_five_map_benchmark_reports_every_variant() {
     let dir = Scratch::new("bench");
     let maps = dir.path("maps");
-    let o = Command::new(bin("world-server"))
-        .args([
-            "maps",
-            "--count",
-            "5",
-            "--seed",
-            "1",
-            "--out",
-            maps.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = output(tool("world-server").args([
+        "maps",
+        "--count",
+        "5",
+        "--seed",
+        "1",
+        "--out",
+        maps.to_str().unwrap(),
+    ]));
     assert!(o.status.success());
     let out = dir.path("out");
-    let o = Command::new(bin("world-server"))
-        .args([
-            "benchmark",
-            maps.to_str().unwrap(),
-            "--quiet",
-            "--jobs",
-            "2",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeed(tool("world-server").args([
+        "benchmark",
+        maps.to_str().unwrap(),
+        "--quiet",
+        "--jobs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(
         table.starts_with("| variant | success (in, settled, no contact) | in, no contact |"),

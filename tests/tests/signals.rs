@@ -3,7 +3,7 @@
 //! own) must keep answering until the server stops them, so the shutdown costs no missed
 //! command and marks no agent down.
 
-use rendezvous_tests::{Scratch, bin, children_named, scenario_path, wait_until};
+use rendezvous_tests::{Scratch, await_agents, bin, scenario_path};
 use serde_json::Value;
 use shared_types::services::{self, RunId};
 use std::os::unix::process::CommandExt;
@@ -33,15 +33,7 @@ fn signal_the_group(runs: &Scratch, run_id: &str, signal: &str, mode: &str) -> (
         .spawn()
         .expect("world-server starts");
     let pid = child.id();
-    assert!(
-        wait_until(Duration::from_secs(30), || children_named(
-            pid,
-            "robot-agent"
-        )
-        .len()
-            == 10),
-        "the agents did not start"
-    );
+    await_agents(pid, 10);
     // Let the run tick for a while, then signal the whole group, as a terminal does.
     std::thread::sleep(Duration::from_millis(500));
     let status = Command::new("kill")

@@ -1,35 +1,30 @@
 //! A small sweep: the runs, `runs.csv`'s structure and the plots (structure, never timing).
 
-use rendezvous_tests::{Scratch, bin, scenario_path};
-use std::process::Command;
+use rendezvous_tests::{Scratch, output, scenario_path, succeed, tool};
 
 #[test]
 fn a_tiny_sweep_writes_runs_and_plots() {
     let dir = Scratch::new("sweep");
     let out = dir.path("out");
-    let o = Command::new(bin("world-server"))
-        .args([
-            "sweep",
-            scenario_path("fig7-modified-swarm").to_str().unwrap(),
-            "--controllers",
-            "nsb,modified-nsb:clockwise",
-            "--seeds",
-            "1..2",
-            "--delay-ticks",
-            "0,5",
-            "--noise",
-            "0,0.1",
-            "--duration",
-            "3",
-            "--jobs",
-            "2",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    succeed(tool("world-server").args([
+        "sweep",
+        scenario_path("fig7-modified-swarm").to_str().unwrap(),
+        "--controllers",
+        "nsb,modified-nsb:clockwise",
+        "--seeds",
+        "1..2",
+        "--delay-ticks",
+        "0,5",
+        "--noise",
+        "0,0.1",
+        "--duration",
+        "3",
+        "--jobs",
+        "2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
     let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = split(lines.next().unwrap());
@@ -92,17 +87,14 @@ fn a_tiny_sweep_writes_runs_and_plots() {
         );
     }
     // A bad value is refused before anything runs.
-    let o = Command::new(bin("world-server"))
-        .args([
-            "sweep",
-            scenario_path("fig7-modified-swarm").to_str().unwrap(),
-            "--drop",
-            "0,2",
-            "--out",
-            dir.path("bad").to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let o = output(tool("world-server").args([
+        "sweep",
+        scenario_path("fig7-modified-swarm").to_str().unwrap(),
+        "--drop",
+        "0,2",
+        "--out",
+        dir.path("bad").to_str().unwrap(),
+    ]));
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("drop"));
 }
@@ -132,20 +124,16 @@ fn split(line: &str) -> Vec<&str> {
 fn a_sweep_counts_a_run_with_contact_as_no_success() {
     let dir = Scratch::new("sweep-contact");
     let out = dir.path("out");
-    let o = Command::new(bin("world-server"))
-        .args([
-            "sweep",
-            scenario_path("failure-squeeze-contact").to_str().unwrap(),
-            "--controllers",
-            "modified-nsb:clockwise",
-            "--seeds",
-            "1..1",
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = succeed(tool("world-server").args([
+        "sweep",
+        scenario_path("failure-squeeze-contact").to_str().unwrap(),
+        "--controllers",
+        "modified-nsb:clockwise",
+        "--seeds",
+        "1..1",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
     let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = split(lines.next().unwrap());

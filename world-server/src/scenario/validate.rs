@@ -717,19 +717,7 @@ mod tests {
     #[test]
     fn polygon_checks() {
         assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])).is_ok());
-        assert!(
-            check_polygon(&pts(&[
-                [58.0, 24.0],
-                [62.0, 24.0],
-                [62.0, 34.0],
-                [72.0, 34.0],
-                [72.0, 24.0],
-                [76.0, 24.0],
-                [76.0, 38.0],
-                [58.0, 38.0]
-            ]))
-            .is_ok()
-        );
+        assert!(check_polygon(&pts(&shared_types::fixtures::FIG8_CUP)).is_ok());
         // Bow tie: edges 0 and 2 cross.
         assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])).is_err());
         assert!(check_polygon(&pts(&[[0.0, 0.0], [1.0, 0.0]])).is_err());

@@ -258,16 +258,7 @@ mod tests {
     #[test]
     fn concave_polygon_inside_the_cup_is_outside_the_obstacle() {
         // U opening downwards: cavity x 62..72, y 24..34.
-        let pts = [
-            [58.0, 24.0],
-            [62.0, 24.0],
-            [62.0, 34.0],
-            [72.0, 34.0],
-            [72.0, 24.0],
-            [76.0, 24.0],
-            [76.0, 38.0],
-            [58.0, 38.0],
-        ];
+        let pts = shared_types::fixtures::FIG8_CUP;
         let o = Obstacle::new(ObstacleSpec::Polygon {
             points: pts.iter().map(|&p| p.into()).collect(),
         });
