@@ -405,12 +405,7 @@ fn an_agent_started_by_hand_joins_a_waiting_server() {
         "--summary",
         s(&out),
     ]);
-    assert!(wait_until(Duration::from_secs(30), || children_named(
-        child.id(),
-        "robot-agent"
-    )
-    .len()
-        == 1));
+    await_agents(child.id(), 1);
     let agent = Command::new(bin("robot-agent"))
         .args(["--run", "byhand", "--id", "1"])
         .env(shared_types::services::RUNS_DIR_ENV, srv.runs_dir())

@@ -426,12 +426,7 @@ fn a_recorder_attaches_to_a_running_server_by_hand() {
         .env(shared_types::services::RUNS_DIR_ENV, &runs)
         .spawn()
         .unwrap();
-    assert!(wait_until(Duration::from_secs(30), || children_named(
-        server.id(),
-        "robot-agent"
-    )
-    .len()
-        == 10));
+    await_agents(server.id(), 10);
     succeed(
         tool("recorder")
             .args(["--run", "attach", "--out", s(&mcap)])
