@@ -429,6 +429,8 @@ fn an_agent_started_by_hand_joins_a_waiting_server() {
     srv.assert_clean(&["byhand"]);
 }
 
+/// The tick timeout is generous (200 ms) so that the other agents never miss one on a loaded
+/// machine; the stop is long enough (1.5 s) to cost robot 5 several ticks whatever the load.
 #[test]
 fn a_hung_agent_costs_missed_ticks_and_recovers() {
     let srv = Server::new("hung");
@@ -442,7 +444,7 @@ fn a_hung_agent_costs_missed_ticks_and_recovers() {
         "--no-record",
         "--quiet",
         "--tick-timeout-ms",
-        "50",
+        "200",
         "--run-id",
         "hung",
         "--summary",
@@ -453,7 +455,7 @@ fn a_hung_agent_costs_missed_ticks_and_recovers() {
     std::thread::sleep(Duration::from_millis(200));
     let victim = agent_with_id(pid, 5).expect("agent 5 runs");
     kill(victim, "STOP");
-    std::thread::sleep(Duration::from_millis(600));
+    std::thread::sleep(Duration::from_millis(1500));
     kill(victim, "CONT");
     assert!(child.wait().unwrap().success());
     let sm = summary(&out);
@@ -461,7 +463,7 @@ fn a_hung_agent_costs_missed_ticks_and_recovers() {
     let missed = r5["missed_commands"].as_u64().unwrap();
     assert!(
         missed >= 3,
-        "stopped for 600 ms at a 50 ms tick timeout: {missed}"
+        "stopped for 1.5 s at a 200 ms tick timeout: {missed}"
     );
     assert_eq!(r5["agent_down"], 0, "a hung agent is not a dead one");
     assert_eq!(r5["reached"], true, "it moves again after SIGCONT");
