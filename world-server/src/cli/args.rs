@@ -3,7 +3,7 @@
 //! fault flags, declared once in `scenario/fault_fields.rs`) are flattened in from
 //! [`Overrides`].
 
-use super::SweepRequest;
+use super::sweep::SweepCommand;
 use crate::lab::families::Family;
 use crate::run::{AgentsMode, Timing};
 use crate::scenario::Overrides;
@@ -52,10 +52,11 @@ pub enum Command {
     /// With `--families`, runs seeded maps of those families instead (generated in memory,
     /// the same as `maps --family`): one table per family and one overall.
     Benchmark(BenchmarkArgs),
-    /// Run one scenario over every combination of controllers, seeds, delays, drop rates,
-    /// noise levels and sensing ranges (in-process, lockstep), write `runs.csv` and plots.
-    /// A flag left out keeps the scenario's value.
-    Sweep(SweepRequest),
+    /// Run one scenario over every combination of controllers, seeds, faults (delays, drop
+    /// rates, noise levels, ...) and sensing ranges (in-process, lockstep), write `runs.csv`
+    /// and plots. A flag left out keeps the scenario's value. `--shard I/N` runs one slice
+    /// of the points; `sweep merge DIR...` merges the slices.
+    Sweep(SweepCommand),
     /// Measure the performance goals against baselines measured in the same run, and print a
     /// table (ratios, not absolute times, are what survives a noisy machine).
     Bench {

@@ -4,6 +4,7 @@ pub mod args;
 mod maps_dir;
 mod plan;
 pub(crate) mod report;
+pub mod sweep;
 
 use crate::cli::report::{Progress, table};
 use crate::lab::pool::default_jobs;
@@ -31,7 +32,7 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             force,
         } => maps(family, count, seed, &out, force),
         Command::Bench { json, quick } => bench(json.as_deref(), quick),
-        Command::Sweep(r) => sweep(&r),
+        Command::Sweep(c) => sweep::sweep_command(&c),
         Command::Benchmark(b) => match &b.dir {
             Some(dir) => benchmark(dir, &b),
             None => benchmark_families(&b),
@@ -232,90 +233,6 @@ fn check_duration(duration: Option<f64>) -> Result<(), CliError> {
         ))),
         _ => Ok(()),
     }
-}
-
-/// `world-server sweep`'s arguments (also its command line).
-#[derive(clap::Args, Debug)]
-pub struct SweepRequest {
-    /// Scenario file.
-    pub scenario: PathBuf,
-    /// Controller variants (`kind` or `kind:circulation`), comma-separated.
-    #[arg(long, value_delimiter = ',')]
-    pub controllers: Vec<String>,
-    /// Seeds: `1..20` (inclusive) or `1,5,9`.
-    #[arg(long)]
-    pub seeds: Option<String>,
-    /// Sensing delays in ticks.
-    #[arg(long, value_delimiter = ',')]
-    pub delay_ticks: Vec<u32>,
-    /// Command drop probabilities.
-    #[arg(long, value_delimiter = ',')]
-    pub drop: Vec<f64>,
-    /// Noise levels (standard deviation on sensed positions).
-    #[arg(long, value_delimiter = ',')]
-    pub noise: Vec<f64>,
-    /// Sensing ranges.
-    #[arg(long, value_delimiter = ',')]
-    pub sensing_range: Vec<f64>,
-    /// Simulated seconds per run, replacing `[world].duration`.
-    #[arg(long, allow_negative_numbers = true)]
-    pub duration: Option<f64>,
-    /// Command delay in ticks for every run.
-    #[arg(long)]
-    pub command_delay_ticks: Option<u32>,
-    /// Runs at once [default: the number of cores].
-    #[arg(long)]
-    pub jobs: Option<usize>,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
-    /// No progress bar and no table.
-    #[arg(long)]
-    pub quiet: bool,
-}
-
-/// `world-server sweep`.
-pub fn sweep(r: &SweepRequest) -> Result<u8, CliError> {
-    use crate::lab::benchmark::Variant;
-    use crate::lab::sweep::{SweepSpec, parse_seeds, run_sweep, table, write_outputs};
-    let spec = SweepSpec {
-        controllers: r
-            .controllers
-            .iter()
-            .map(|v| Variant::parse(v))
-            .collect::<Result<_, _>>()
-            .map_err(CliError::BadInput)?,
-        seeds: r
-            .seeds
-            .as_deref()
-            .map(parse_seeds)
-            .transpose()
-            .map_err(CliError::BadInput)?
-            .unwrap_or_default(),
-        delay_ticks: r.delay_ticks.clone(),
-        drop: r.drop.clone(),
-        noise: r.noise.clone(),
-        sensing_range: r.sensing_range.clone(),
-        base: Overrides {
-            duration: r.duration,
-            command_delay_ticks: r.command_delay_ticks,
-            ..Overrides::default()
-        },
-    };
-    let n = spec.points().len();
-    if n > 1_000_000 {
-        return Err(CliError::BadInput(format!(
-            "{n} runs is too many for one sweep"
-        )));
-    }
-    let jobs = r.jobs.unwrap_or_else(default_jobs).max(1);
-    let rows = run_sweep(&r.scenario, &spec, jobs, !r.quiet)?;
-    let files = write_outputs(&r.out, &rows, &spec).map_err(CliError::Failed)?;
-    if !r.quiet {
-        print!("{}", table(&rows));
-        println!("\nwrote {} into {}", files.join(", "), r.out.display());
-    }
-    Ok(0)
 }
 
 /// `world-server bench`.

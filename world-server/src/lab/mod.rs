@@ -7,4 +7,7 @@ pub mod family_bench;
 pub(crate) mod maps;
 pub(crate) mod perf;
 pub(crate) mod pool;
+pub(crate) mod shard;
 pub(crate) mod sweep;
+pub(crate) mod sweep_axes;
+pub(crate) mod sweep_plots;

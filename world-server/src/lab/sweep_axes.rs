@@ -1,0 +1,264 @@
+//! The sweep's axes and their expansion: controllers, seeds, one axis per sweepable fault
+//! (generated from the one fault declaration, `scenario/fault_fields.rs`) and sensing ranges.
+//! Point `k` of a sweep is a mixed-radix number over the axes (the last axis fastest), so a
+//! point's values depend only on its index: what makes `--shard` slices stable.
+
+use crate::lab::benchmark::Variant;
+use crate::scenario::fault_fields::fault_field_list;
+use crate::scenario::{Overrides, Scenario};
+use crate::sim::faults::FaultSpec;
+use serde::{Deserialize, Serialize};
+
+/// When a swept column of `runs.csv`, or a plot against it, appears.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum When {
+    Always,
+    /// When more than one value is swept.
+    Swept,
+    Never,
+}
+
+impl When {
+    fn holds(self, values: usize) -> bool {
+        match self {
+            When::Always => true,
+            When::Swept => values > 1,
+            When::Never => false,
+        }
+    }
+}
+
+/// One axis as a shard records it: its `runs.csv` column, its values as written (empty: the
+/// scenario's value), and when its column and its plot appear.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisDef {
+    pub column: String,
+    pub values: Vec<String>,
+    pub column_when: When,
+    pub plot_when: When,
+}
+
+impl AxisDef {
+    fn new<T: ToString>(column: &str, values: &[T], column_when: When, plot_when: When) -> Self {
+        Self {
+            column: column.to_string(),
+            values: values.iter().map(T::to_string).collect(),
+            column_when,
+            plot_when,
+        }
+    }
+
+    /// How many points the axis spans (an empty axis is the scenario's one value).
+    pub fn len(&self) -> usize {
+        self.values.len().max(1)
+    }
+
+    pub fn has_column(&self) -> bool {
+        self.column_when.holds(self.values.len())
+    }
+
+    pub fn has_plot(&self) -> bool {
+        self.plot_when.holds(self.values.len())
+    }
+}
+
+/// Generates [`FaultAxes`] and [`fault_cells`] from the fault list, keeping the fields with a
+/// sweep axis (`@keep` walks the list one field at a time).
+macro_rules! fault_axes {
+    ({} $($fields:tt)*) => {
+        fault_axes!(@keep [] $($fields)*);
+    };
+    (@keep [$($kept:tt)*]
+        #[doc = $doc:literal] $field:ident: $ty:ty
+            => [sweep $col:ident, column: $c:ident, plot: $p:ident]; $($rest:tt)*) => {
+        fault_axes!(@keep [$($kept)* [$doc, $field, $ty, $col, $c, $p]] $($rest)*);
+    };
+    (@keep [$($kept:tt)*]
+        #[doc = $doc:literal] $field:ident: $ty:ty => [no sweep]; $($rest:tt)*) => {
+        fault_axes!(@keep [$($kept)*] $($rest)*);
+    };
+    (@keep [$([$doc:literal, $field:ident, $ty:ty, $col:ident, $c:ident, $p:ident])*]) => {
+        /// `sweep`'s fault flags: a list of values per sweepable fault.
+        #[derive(clap::Args, Debug, Clone, Default)]
+        pub struct FaultAxes {
+            $(
+                #[doc = $doc]
+                #[doc = ""]
+                #[doc = "A sweep axis: comma-separated values, each run with every combination of the other axes."]
+                #[arg(long, value_delimiter = ',')]
+                pub $col: Vec<$ty>,
+            )*
+        }
+
+        impl FaultAxes {
+            /// The fault axes in expansion order.
+            pub fn defs(&self) -> Vec<AxisDef> {
+                vec![$(AxisDef::new(stringify!($col), &self.$col, When::$c, When::$p),)*]
+            }
+
+            /// Sets the overrides of the values `digits` picks (one digit per axis, in order).
+            fn apply(&self, digits: &[usize], ov: &mut Overrides) {
+                let mut d = digits.iter();
+                $(
+                    if let Some(v) = d.next().and_then(|&k| self.$col.get(k)) {
+                        ov.$field = Some(*v);
+                    }
+                )*
+            }
+        }
+
+        /// The fault columns of one resolved run (robot 0's faults: a sweep sets all alike).
+        fn fault_cells(f: &FaultSpec) -> Vec<(&'static str, String)> {
+            vec![$((stringify!($col), f.$field.to_string()),)*]
+        }
+    };
+}
+fault_field_list!([fault_axes] {});
+
+/// The swept values; an empty list keeps the scenario's value.
+#[derive(Debug, Clone, Default)]
+pub struct SweepSpec {
+    pub controllers: Vec<Variant>,
+    pub seeds: Vec<u64>,
+    pub faults: FaultAxes,
+    pub sensing_range: Vec<f64>,
+    /// `run`'s overrides (duration, ...), applied to every run.
+    pub base: Overrides,
+}
+
+impl SweepSpec {
+    /// Every axis in expansion order: controllers outermost, sensing ranges innermost.
+    pub fn axes(&self) -> Vec<AxisDef> {
+        let mut v = vec![
+            AxisDef::new(
+                "controller",
+                &labels(&self.controllers),
+                When::Always,
+                When::Never,
+            ),
+            AxisDef::new("seed", &self.seeds, When::Always, When::Never),
+        ];
+        v.extend(self.faults.defs());
+        let range = AxisDef::new(
+            "sensing_range",
+            &self.sensing_range,
+            When::Always,
+            When::Swept,
+        );
+        v.push(range);
+        v
+    }
+
+    /// How many points (runs) the sweep has, `None` past `usize`.
+    pub fn point_count(&self) -> Option<usize> {
+        point_count(&self.axes())
+    }
+
+    /// The overrides of point `k` (`k < point_count`), on top of the base overrides.
+    pub fn overrides(&self, k: usize) -> Overrides {
+        let digits = digits(&self.axes(), k);
+        let mut ov = self.base.clone();
+        if let Some(v) = self.controllers.get(digits[0]) {
+            ov.controller = Some(v.kind);
+            ov.circulation = Some(v.circulation);
+        }
+        if let Some(&s) = self.seeds.get(digits[1]) {
+            ov.seed = Some(s);
+        }
+        self.faults.apply(&digits[2..], &mut ov);
+        if let Some(&r) = digits.last().and_then(|&d| self.sensing_range.get(d)) {
+            ov.sensing_range = Some(r);
+        }
+        ov
+    }
+}
+
+fn labels(vs: &[Variant]) -> Vec<String> {
+    vs.iter().map(Variant::label).collect()
+}
+
+/// The number of points of these axes, `None` past `usize`.
+pub fn point_count(axes: &[AxisDef]) -> Option<usize> {
+    axes.iter().try_fold(1usize, |n, a| n.checked_mul(a.len()))
+}
+
+/// Point `k`'s value index on every axis: `k` in the mixed radix of the axis lengths.
+fn digits(axes: &[AxisDef], mut k: usize) -> Vec<usize> {
+    let mut d = vec![0; axes.len()];
+    for (slot, a) in d.iter_mut().zip(axes).rev() {
+        *slot = k % a.len();
+        k /= a.len();
+    }
+    d
+}
+
+/// Every swept column of a resolved run, as `runs.csv` writes it (the caller keeps those of
+/// the columns the sweep shows).
+pub fn swept_cells(sc: &Scenario) -> Vec<(&'static str, String)> {
+    let variant = Variant {
+        kind: sc.controller.kind,
+        circulation: sc.controller.circulation,
+    };
+    let mut v = vec![
+        ("controller", variant.label()),
+        ("seed", sc.seed.to_string()),
+    ];
+    v.extend(fault_cells(&sc.faults.first().copied().unwrap_or_default()));
+    v.push(("sensing_range", sc.robot.sensing_range.to_string()));
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_expand_with_the_last_axis_fastest() {
+        let spec = SweepSpec {
+            seeds: vec![1, 2],
+            faults: FaultAxes {
+                noise: vec![0.0, 0.1, 0.2],
+                ..FaultAxes::default()
+            },
+            ..SweepSpec::default()
+        };
+        assert_eq!(spec.point_count(), Some(6));
+        let ov: Vec<Overrides> = (0..6).map(|k| spec.overrides(k)).collect();
+        assert_eq!(ov[0].seed, Some(1));
+        assert_eq!(ov[2].noise, Some(0.2));
+        assert_eq!(ov[3].seed, Some(2));
+        assert_eq!(ov[3].noise, Some(0.0));
+        assert!(
+            ov.iter()
+                .all(|o| o.controller.is_none() && o.drop.is_none())
+        );
+    }
+
+    #[test]
+    fn every_sweepable_fault_is_an_axis_with_its_column() {
+        let columns: Vec<String> = SweepSpec::default()
+            .axes()
+            .into_iter()
+            .map(|a| a.column)
+            .collect();
+        assert_eq!(
+            columns,
+            [
+                "controller",
+                "seed",
+                "delay_ticks",
+                "command_delay_ticks",
+                "drop",
+                "noise",
+                "sensing_range"
+            ]
+        );
+        let shown: Vec<bool> = SweepSpec::default()
+            .axes()
+            .iter()
+            .map(AxisDef::has_column)
+            .collect();
+        assert_eq!(shown, [true, true, true, false, true, true, true]);
+    }
+}
