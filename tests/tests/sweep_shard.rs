@@ -7,18 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// A 16-point sweep (2 controllers x 2 seeds x 2 delays x 2 noise levels), 3 s each.
-const AXES: [&str; 10] = [
-    "--controllers",
-    "nsb,modified-nsb:clockwise",
-    "--seeds",
-    "1..2",
-    "--delay-ticks",
-    "0,5",
-    "--noise",
-    "0,0.1",
-    "--duration",
-    "3",
-];
+const AXES: &str =
+    "--controllers nsb,robust-nsb --seeds 1..2 --delay-ticks 0,5 --noise 0,0.1 --duration 3";
 
 fn world_server(args: &[&str]) -> Output {
     Command::new(bin("world-server"))
@@ -27,15 +17,20 @@ fn world_server(args: &[&str]) -> Output {
         .expect("world-server starts")
 }
 
-/// `sweep` of the small sweep into `out`, with extra flags; asserts success.
-fn sweep(out: &Path, extra: &[&str]) {
+/// `sweep` over `axes` into `out`, with extra flags; asserts success.
+fn sweep_over(axes: &str, out: &Path, extra: &[&str]) {
     let scenario = scenario_path("fig7-modified-swarm");
     let mut args = vec!["sweep", scenario.to_str().unwrap()];
-    args.extend(AXES);
+    args.extend(axes.split(' '));
     args.extend(extra);
     args.extend(["--jobs", "2", "--quiet", "--out", out.to_str().unwrap()]);
     let o = world_server(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The small sweep into `out`.
+fn sweep(out: &Path, extra: &[&str]) {
+    sweep_over(AXES, out, extra);
 }
 
 fn merge(dirs: &[&Path], out: &Path, extra: &[&str]) -> Output {
@@ -64,28 +59,25 @@ fn without_wall_clock(csv: &str) -> Vec<Vec<String>> {
                 .into_iter()
                 .zip(&keep)
                 .filter(|(_, k)| **k)
-                .map(|(c, _)| c.to_string())
+                .map(|(c, _)| c)
                 .collect()
         })
         .collect()
 }
 
-/// Splits a CSV line, keeping quoted fields (which may hold commas) whole.
-fn split(line: &str) -> Vec<&str> {
-    let mut out = Vec::new();
-    let (mut start, mut quoted) = (0, false);
-    for (i, ch) in line.char_indices() {
-        match ch {
-            '"' => quoted = !quoted,
-            ',' if !quoted => {
-                out.push(&line[start..i]);
-                start = i + 1;
-            }
-            _ => {}
+/// The cells of a CSV line; a quoted cell (quotes kept) may hold commas.
+fn split(line: &str) -> Vec<String> {
+    let mut cells = vec![String::new()];
+    let mut quoted = false;
+    for ch in line.chars() {
+        if ch == ',' && !quoted {
+            cells.push(String::new());
+            continue;
         }
+        quoted ^= ch == '"';
+        cells.last_mut().expect("one cell at least").push(ch);
     }
-    out.push(&line[start..]);
-    out
+    cells
 }
 
 fn shards(dir: &Scratch, n: usize) -> Vec<PathBuf> {
@@ -192,12 +184,8 @@ fn merge_refuses_missing_doubled_and_foreign_shards() {
     );
     // Shard 3 of a sweep over other noise levels.
     let foreign = dir.path("foreign");
-    let scenario = scenario_path("fig7-modified-swarm");
-    let mut args = vec!["sweep", scenario.to_str().unwrap()];
-    args.extend(&AXES[..7]);
-    args.extend(["0,0.2", "--duration", "3", "--shard", "3/3", "--quiet"]);
-    args.extend(["--out", foreign.to_str().unwrap()]);
-    assert!(world_server(&args).status.success());
+    let other_noise = AXES.replace("--noise 0,0.1", "--noise 0,0.2");
+    sweep_over(&other_noise, &foreign, &["--shard", "3/3"]);
     refused(
         merge(&[&parts[0], &parts[1], &foreign], &out, &[]),
         &[
@@ -217,20 +205,21 @@ fn merge_refuses_missing_doubled_and_foreign_shards() {
 fn bad_shard_specs_exit_2_with_a_clear_message() {
     let dir = Scratch::new("shard-bad");
     let scenario = scenario_path("fig7-modified-swarm");
-    for (spec, says) in [
+    let out = dir.path("out");
+    let cases = [
         ("3/2", "1 to 2"),
         ("0/0", "at least 1"),
         ("0/3", "1 to 3"),
         ("x", "expected I/N"),
-    ] {
-        let o = world_server(&[
+    ];
+    for (spec, says) in cases {
+        let args = [
             "sweep",
             scenario.to_str().unwrap(),
-            "--shard",
-            spec,
             "--out",
-            dir.path("out").to_str().unwrap(),
-        ]);
+            out.to_str().unwrap(),
+        ];
+        let o = world_server(&[&args[..], &["--shard", spec]].concat());
         assert_eq!(o.status.code(), Some(2), "{spec}");
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(
@@ -238,7 +227,7 @@ fn bad_shard_specs_exit_2_with_a_clear_message() {
             "{spec}: {err}"
         );
     }
-    assert!(!dir.path("out").exists(), "nothing ran");
+    assert!(!out.exists(), "nothing ran");
 }
 
 /// The shipped job-array script, run as Slurm would run each task (an `srun` stub on PATH
@@ -246,16 +235,12 @@ fn bad_shard_specs_exit_2_with_a_clear_message() {
 #[test]
 fn the_slurm_script_runs_a_shard_per_task_and_merges_them() {
     let script = root().join("examples/slurm/sweep.sbatch");
-    let o = Command::new("bash")
-        .arg("-n")
-        .arg(&script)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "bash -n: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let syntax = Command::new("bash")
+        .args(["-n".as_ref(), script.as_os_str()])
+        .output();
+    let syntax = syntax.unwrap();
+    let complaint = String::from_utf8_lossy(&syntax.stderr);
+    assert!(syntax.status.success(), "bash -n: {complaint}");
 
     let dir = Scratch::new("shard-slurm");
     let stubs = dir.path("bin");
@@ -283,7 +268,7 @@ fn the_slurm_script_runs_a_shard_per_task_and_merges_them() {
         c.env("PATH", &path)
             .env("WORLD_SERVER", bin("world-server"))
             .env("OUT", &out)
-            .env("SWEEP_ARGS", AXES.join(" "));
+            .env("SWEEP_ARGS", AXES);
         if let Some(id) = id {
             // An array `--array=4-6`: ids need not start at 1.
             c.env("SLURM_ARRAY_TASK_ID", (id + 3).to_string())

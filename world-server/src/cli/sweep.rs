@@ -99,8 +99,7 @@ impl From<SweepError> for CliError {
     fn from(e: SweepError) -> Self {
         match e {
             SweepError::Scenario(e) => CliError::Scenario(e),
-            SweepError::BadInput(s) => CliError::BadInput(s),
-            SweepError::Failed(s) => CliError::Failed(s),
+            SweepError::Refused(s) => CliError::BadInput(s),
         }
     }
 }

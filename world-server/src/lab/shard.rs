@@ -161,7 +161,7 @@ struct ShardDir {
 
 impl ShardDir {
     fn read(dir: &Path) -> Result<Self, SweepError> {
-        let bad = |what: String| SweepError::BadInput(format!("{}: {what}", dir.display()));
+        let bad = |what: String| SweepError::Refused(format!("{}: {what}", dir.display()));
         let meta_path = dir.join(SHARD_FILE);
         let text = std::fs::read_to_string(&meta_path).map_err(|e| {
             bad(format!(
@@ -204,7 +204,7 @@ impl ShardDir {
     fn rows(&self) -> Result<Vec<(usize, Row)>, SweepError> {
         let columns = shown_columns(&self.meta.definition.axes);
         let bad =
-            |what: String| SweepError::BadInput(format!("{}/runs.csv: {what}", self.dir.display()));
+            |what: String| SweepError::Refused(format!("{}/runs.csv: {what}", self.dir.display()));
         if self.header.len() < columns.len() || self.header[..columns.len()] != columns[..] {
             return Err(bad(format!("its header does not start with {columns:?}")));
         }
@@ -282,10 +282,10 @@ pub fn merge(dirs: &[PathBuf], allow_missing: bool) -> Result<Merged, SweepError
         .collect::<Result<Vec<_>, _>>()?;
     let first = shards
         .first()
-        .ok_or_else(|| SweepError::BadInput("sweep merge needs at least one folder".into()))?;
+        .ok_or_else(|| SweepError::Refused("sweep merge needs at least one folder".into()))?;
     for s in &shards[1..] {
         if s.meta.sweep_hash != first.meta.sweep_hash {
-            return Err(SweepError::BadInput(format!(
+            return Err(SweepError::Refused(format!(
                 "{} is a shard of another sweep than {} ({}; sweep {} vs {})",
                 s.name(),
                 first.name(),
@@ -298,7 +298,7 @@ pub fn merge(dirs: &[PathBuf], allow_missing: bool) -> Result<Merged, SweepError
     let total = first.meta.total_points;
     let missing = check_cover(&shards, total)?;
     if !missing.is_empty() && !allow_missing {
-        return Err(SweepError::BadInput(missing_message(
+        return Err(SweepError::Refused(missing_message(
             &shards, &missing, total,
         )));
     }
@@ -321,13 +321,13 @@ fn check_cover(shards: &[ShardDir], total: usize) -> Result<Vec<usize>, SweepErr
     for s in shards {
         for &k in &s.meta.points {
             let slot = owner.get_mut(k).ok_or_else(|| {
-                SweepError::BadInput(format!(
+                SweepError::Refused(format!(
                     "{} lists point {k}, but the sweep has {total} points",
                     s.name()
                 ))
             })?;
             if let Some(other) = slot.replace(s) {
-                return Err(SweepError::BadInput(format!(
+                return Err(SweepError::Refused(format!(
                     "point {k} is in two shards: {} and {} (each shard once, please)",
                     other.name(),
                     s.name()

@@ -14,17 +14,14 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::str::FromStr;
 
-/// What stops a sweep or a merge.
+/// What stops a sweep or a merge: a scenario or point that cannot run, or shard folders
+/// that do not make one sweep (both bad input, exit 2).
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
-    #[error("{0}")]
+    #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// Bad input other than a scenario: a shard folder, a merge that does not fit.
     #[error("{0}")]
-    BadInput(String),
-    /// The outputs could not be written.
-    #[error("{0}")]
-    Failed(String),
+    Refused(String),
 }
 
 /// Parses `1..20` (inclusive) or `1,2,7`.
@@ -62,9 +59,16 @@ pub struct RowStats {
     pub settled: bool,
     /// Robot-obstacle and robot-robot collision ticks.
     pub contacts: u64,
-    pub time_to_settle: Option<f64>,
-    pub time_to_consensus: Option<f64>,
-    pub sim_time: f64,
+    pub times: RowTimes,
+}
+
+/// A run's times, in simulated seconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RowTimes {
+    pub to_settle: Option<f64>,
+    pub to_consensus: Option<f64>,
+    /// How long the run went.
+    pub run: f64,
 }
 
 impl RowStats {
@@ -91,9 +95,11 @@ impl RowStats {
             all_reached: flag("all_reached")?,
             settled: flag("settled")?,
             contacts: count("collisions.robot_obstacle")? + count("collisions.robot_robot")?,
-            time_to_settle: opt("time_to_settle")?,
-            time_to_consensus: opt("time_to_consensus")?,
-            sim_time: num("sim_time")?,
+            times: RowTimes {
+                to_settle: opt("time_to_settle")?,
+                to_consensus: opt("time_to_consensus")?,
+                run: num("sim_time")?,
+            },
         })
     }
 }
@@ -165,7 +171,8 @@ pub fn run_sweep(
             let mut cells = BTreeMap::new();
             let json = serde_json::to_value(&summary).expect("summaries serialise");
             flatten("", &json, &mut cells);
-            Row::new(swept, cells).map_err(|e| SweepError::Failed(format!("summary: {e}")))
+            // Only a summary that lost a field the table reads (a bug) ends up here.
+            Row::new(swept, cells).map_err(|e| SweepError::Refused(format!("summary: {e}")))
         })
         .collect()
 }
@@ -273,7 +280,7 @@ pub fn table(rows: &[Row]) -> String {
         e.2 += r.stats.all_reached as usize;
         e.3 += r.stats.settled as usize;
         e.4 += r.stats.contacts;
-        e.5.extend(r.stats.time_to_settle);
+        e.5.extend(r.stats.times.to_settle);
     }
     let mut s = String::from(
         "| controller | runs | success (in, settled, no contact) | all robots in | settled | contacts | median time to settle |\n|---|---|---|---|---|---|---|\n",

@@ -130,11 +130,11 @@ pub fn consensus_plot(rows: &[Row], path: &Path) -> Result<(), String> {
     for r in rows {
         let entry = by.entry(r.controller().to_string()).or_default();
         entry.1 += 1;
-        if let Some(t) = r.stats.time_to_consensus {
+        if let Some(t) = r.stats.times.to_consensus {
             entry.0.push(t);
         }
     }
-    let t_max = rows.iter().map(|r| r.stats.sim_time).fold(1.0, f64::max);
+    let t_max = rows.iter().map(|r| r.stats.times.run).fold(1.0, f64::max);
     let series: Vec<(String, Vec<(f64, f64)>)> = by
         .into_iter()
         .map(|(name, (mut ts, n))| {
