@@ -1,7 +1,8 @@
 //! The recorder: turns a run's frames into an MCAP file that Foxglove and Lichtblick open,
 //! salvages recordings that were killed, and plots runs.
 //!
-//! [`recording`] decides what is written when, [`scene`] and [`json`] build the messages,
+//! [`topics`] names the channels and their schemas, [`stream`] decides what is written when,
+//! [`scene`] and [`json`] build the messages, [`recording`] writes them to a file,
 //! [`writer`] keeps the file readable whatever happens, [`live`] feeds a recording from a
 //! running world server over iceoryx2, [`salvage`] and [`plot`] work on finished files.
 
@@ -16,6 +17,8 @@ pub mod read;
 pub mod recording;
 pub mod salvage;
 pub mod scene;
+pub mod stream;
+pub mod topics;
 pub mod triangulate;
 pub mod writer;
 
