@@ -4,7 +4,8 @@
 //! [`topics`] names the channels and their schemas, [`stream`] decides what is written when,
 //! [`scene`] and [`json`] build the messages, [`recording`] writes them to a file,
 //! [`writer`] keeps the file readable whatever happens, [`live`] feeds a recording from a
-//! running world server over iceoryx2, [`salvage`] and [`plot`] work on finished files.
+//! running world server over iceoryx2, [`ws`] serves a run live to Foxglove over WebSocket,
+//! [`salvage`] and [`plot`] work on finished files.
 
 pub mod check;
 pub mod describe;
@@ -21,6 +22,8 @@ pub mod stream;
 pub mod topics;
 pub mod triangulate;
 pub mod writer;
+pub mod ws;
+pub mod ws_shim;
 
 pub use info::{ObstacleInfo, RecorderReport, WorldInfo};
 pub use recording::{RecordOptions, Recording};

@@ -65,7 +65,8 @@ impl McapOutlet {
 
 impl Outlet for McapOutlet {
     fn write(&mut self, topic: Topic, log_time: u64, data: &[u8]) -> Result<(), WriteError> {
-        self.sink.write(self.channels[topic as usize], log_time, data)
+        self.sink
+            .write(self.channels[topic as usize], log_time, data)
     }
 }
 

@@ -99,6 +99,9 @@ impl TopicStream {
         t: u64,
         msg: &T,
     ) -> Result<(), WriteError> {
+        if !out.wants(topic) {
+            return Ok(());
+        }
         self.buf.clear();
         msg.encode(&mut self.buf).map_err(encode_error)?;
         out.write(topic, t, &self.buf)

@@ -54,6 +54,32 @@ pub trait FrameSink {
     fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String>;
 }
 
+/// One frame path for the recording and the live view: the live view is only offered each
+/// frame (it never waits), the recording takes it as before.
+pub struct Tee<'a> {
+    pub record: Option<&'a mut dyn FrameSink>,
+    pub live: Option<&'a recorder::ws::LiveServer>,
+}
+
+impl Tee<'_> {
+    /// Whether any frame goes anywhere.
+    pub fn is_active(&self) -> bool {
+        self.record.is_some() || self.live.is_some()
+    }
+}
+
+impl FrameSink for Tee<'_> {
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String> {
+        if let Some(live) = self.live {
+            live.offer(header, robots);
+        }
+        match self.record.as_mut() {
+            Some(r) => r.frame(header, robots),
+            None => Ok(()),
+        }
+    }
+}
+
 /// The static description of a scenario's world for the recorder.
 pub fn world_info(s: &Scenario, settings: BTreeMap<String, String>) -> WorldInfo {
     WorldInfo {

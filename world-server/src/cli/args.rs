@@ -148,6 +148,11 @@ pub struct RunArgs {
     /// simulated Hz (events are recorded every tick).
     #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
     pub record_rate_hz: f64,
+    /// Serve the run live over the Foxglove WebSocket protocol on ADDR [default:
+    /// 127.0.0.1:8765; port 0: any free port]: in Foxglove or Lichtblick, Open connection ->
+    /// Foxglove WebSocket. A viewer never slows the run: frames it cannot take are dropped.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = recorder::ws::DEFAULT_ADDR)]
+    pub live: Option<std::net::SocketAddr>,
     /// Write the run summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,

@@ -5,7 +5,7 @@
 use super::CliError;
 use super::args::{ProcessArgs, RunArgs};
 use crate::run::run_dir;
-use crate::run::{Agents, AgentsMode, RecordRequest, RunPlan};
+use crate::run::{Agents, AgentsMode, LiveRequest, RecordRequest, RunPlan};
 use crate::scenario::Scenario;
 use crate::transport::{ProcessOptions, default_join_timeout};
 use recorder::RecordOptions;
@@ -62,6 +62,13 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
         agents,
         timing: args.mode,
         record,
+        live: args.live.map(|addr| LiveRequest {
+            addr,
+            options: RecordOptions {
+                rate_hz: args.record_rate_hz,
+                ..RecordOptions::default()
+            },
+        }),
         summary: args.summary.clone(),
         quiet: args.quiet,
         stop: Some(stop),

@@ -9,7 +9,7 @@ pub mod run_dir;
 mod settle;
 pub mod summary;
 
-use crate::record::{FrameSink, InProcessRecording, ProcessRecording, world_info};
+use crate::record::{FrameSink, InProcessRecording, ProcessRecording, Tee, world_info};
 use crate::run::run_dir::RunDir;
 use crate::sim::classify::Outcome;
 use crate::sim::digest::Digest;
@@ -19,6 +19,8 @@ use frames::FrameRecorder;
 use observe::{AgentCounts, Observers, ProgressObserver, Staleness};
 use pacing::Pacer;
 use recorder::RecordOptions;
+use recorder::WorldInfo;
+use recorder::ws::{LiveServeError, LiveServer};
 use settle::{ContactObserver, SettlingObserver};
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
@@ -26,7 +28,7 @@ use std::time::Duration;
 use summary::RunSummary;
 
 pub use observe::{Observer, ProgressSink, Silent, Wall};
-pub use plan::{Agents, AgentsMode, RecordRequest, RunPlan, Timing};
+pub use plan::{Agents, AgentsMode, LiveRequest, RecordRequest, RunPlan, Timing};
 
 /// A run that could not be carried out (exit code 1); bad input is refused before a run.
 #[derive(Debug, thiserror::Error)]
@@ -42,6 +44,8 @@ pub enum RunError {
     Record(String),
     #[error("{0}")]
     RunDir(String),
+    #[error(transparent)]
+    Live(#[from] LiveServeError),
 }
 
 /// The run's settings for the recording's metadata.
@@ -77,17 +81,23 @@ pub fn run(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary
 fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary, RunError> {
     let mut link = InProcess::new(&plan.scenario.agent_configs());
     let info = || world_info(&plan.scenario, settings(plan));
+    let live = start_live(plan, info())?;
     let mut rec = match &plan.record {
         Some(r) => {
             Some(InProcessRecording::create(&r.path, info(), r.options).map_err(RunError::Record)?)
         }
         None => None,
     };
-    let sink = rec.as_mut().map(|r| r as &mut dyn FrameSink);
+    let mut tee = Tee {
+        record: rec.as_mut().map(|r| r as &mut dyn FrameSink),
+        live: live.as_ref(),
+    };
+    let sink = tee.is_active().then_some(&mut tee as &mut dyn FrameSink);
     let mut summary = run_with_link(plan, &mut link, sink, progress)?;
     if let Some(r) = rec.as_mut() {
         summary.recorder = r.finish().map_err(RunError::Record)?;
     }
+    summary.live = live.map(LiveServer::finish);
     Ok(summary)
 }
 
@@ -103,14 +113,33 @@ fn run_processes(
     let spawn = record.map(|r| (r.path.as_path(), r.recorder_bin.as_path()));
     let options = record.map_or_else(RecordOptions::default, |r| r.options);
     let info = world_info(&plan.scenario, settings(plan));
+    let live = start_live(plan, info.clone())?;
     let mut rec = ProcessRecording::start(&p.run, &info, spawn, options, p.join_timeout)
         .map_err(RunError::Recorder)?;
     let configs = plan.scenario.agent_configs();
     let mut link = ProcessAgents::start(&configs, p).map_err(RunError::Agents)?;
-    let mut summary = run_with_link(plan, &mut link, Some(&mut rec), progress)?;
+    let mut tee = Tee {
+        record: Some(&mut rec),
+        live: live.as_ref(),
+    };
+    let mut summary = run_with_link(plan, &mut link, Some(&mut tee), progress)?;
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));
+    summary.live = live.map(LiveServer::finish);
     Ok(summary)
+}
+
+/// Starts the live view if asked, and says on stderr where to connect.
+fn start_live(plan: &RunPlan, info: WorldInfo) -> Result<Option<LiveServer>, RunError> {
+    let Some(req) = &plan.live else {
+        return Ok(None);
+    };
+    let live = LiveServer::start(req.addr, info, &req.options)?;
+    eprintln!(
+        "live view: ws://{} (Foxglove or Lichtblick: Open connection -> Foxglove WebSocket)",
+        live.addr()
+    );
+    Ok(Some(live))
 }
 
 /// Runs `scenario` through any agent link: the tick pipeline, its observers and pacing.

@@ -8,6 +8,7 @@ use crate::transport::ProcessOptions;
 use recorder::RecordOptions;
 use serde::Serialize;
 use shared_types::services::RunId;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -58,6 +59,15 @@ pub struct RecordRequest {
     pub options: RecordOptions,
 }
 
+/// Serving the run live over the Foxglove WebSocket protocol (`--live`).
+#[derive(Debug, Clone)]
+pub struct LiveRequest {
+    /// Where to listen; port 0 takes a free port (the summary's `live.addr` says which).
+    pub addr: SocketAddr,
+    /// The topics' rates, as the recording's.
+    pub options: RecordOptions,
+}
+
 /// Everything a run needs, resolved.
 #[derive(Debug, Clone)]
 pub struct RunPlan {
@@ -66,6 +76,7 @@ pub struct RunPlan {
     pub agents: Agents,
     pub timing: Timing,
     pub record: Option<RecordRequest>,
+    pub live: Option<LiveRequest>,
     /// Write the summary JSON here.
     pub summary: Option<PathBuf>,
     /// No progress bar, no table, no notes.
@@ -84,6 +95,7 @@ impl RunPlan {
             agents: Agents::InProcess,
             timing: Timing::Lockstep,
             record: None,
+            live: None,
             summary: None,
             quiet: true,
             stop: None,

@@ -152,6 +152,8 @@ pub struct RunSummary {
     pub dropped_commands: u64,
     /// The recording (`null` with `--no-record`): file, frames, frames dropped, messages, bytes.
     pub recorder: Option<recorder::RecorderReport>,
+    /// The live view (`null` without `--live`): address, clients, frames sent and dropped.
+    pub live: Option<recorder::ws::LiveReport>,
     /// `--rt-priority` / `--mlockall`: what was asked for the tick loop and what the OS
     /// granted (absent when neither was asked).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -235,6 +237,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         overrun_share: 0.0,
         staleness: None,
         recorder: None,
+        live: None,
         rt_scheduling: None,
         faults: sc.fault_defaults,
         dropped_commands: sim.dropped().iter().sum(),
