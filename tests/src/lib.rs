@@ -245,3 +245,151 @@ fn json_report(cmd: &mut std::process::Command, what: &str, mcap: &Path) -> serd
     );
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{what} prints JSON: {e}"))
 }
+
+// ---- h-live-2: the live-view client (npm @foxglove/ws-protocol over ws, protobufjs) ----
+
+/// The npm packages of `tests/outside/ws_client.mjs`, pinned.
+const WS_CLIENT_PACKAGES: [(&str, &str); 3] = [
+    ("@foxglove/ws-protocol", "0.8.0"),
+    ("ws", "8.18.3"),
+    ("protobufjs", "7.5.4"),
+];
+
+/// The folder of the live-view client, installed on first use into
+/// `target/outside-readers/ws-client` (its own folder and stamp, so an older install of the
+/// MCAP readers does not hide it). A test that cannot install it fails.
+pub fn ws_client_dir() -> &'static Path {
+    static DIR: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    DIR.get_or_init(|| {
+        let exe = std::env::current_exe().expect("test executable path");
+        let dir = exe
+            .ancestors()
+            .nth(3)
+            .expect("target dir")
+            .join("outside-readers")
+            .join("ws-client");
+        std::fs::create_dir_all(&dir).expect("ws-client dir");
+        let deps: serde_json::Map<String, serde_json::Value> = WS_CLIENT_PACKAGES
+            .iter()
+            .map(|(n, v)| (n.to_string(), serde_json::Value::from(*v)))
+            .collect();
+        let package = serde_json::json!({"private": true, "type": "module", "dependencies": deps});
+        std::fs::write(dir.join("package.json"), package.to_string()).unwrap();
+        std::fs::copy(
+            root().join("tests/outside/ws_client.mjs"),
+            dir.join("ws_client.mjs"),
+        )
+        .unwrap();
+        let stamp: Vec<String> = WS_CLIENT_PACKAGES
+            .iter()
+            .map(|(n, v)| format!("{}-{v}", n.replace('/', "_")))
+            .collect();
+        let stamp = dir.join(format!("{}.ok", stamp.join("+")));
+        if !stamp.exists() {
+            let out = std::process::Command::new("npm")
+                .args(["install", "--silent", "--no-audit", "--no-fund"])
+                .current_dir(&dir)
+                .output()
+                .unwrap_or_else(|e| panic!("npm install @foxglove/ws-protocol: cannot start: {e}"));
+            assert!(
+                out.status.success(),
+                "npm install @foxglove/ws-protocol failed:\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            std::fs::write(&stamp, "").unwrap();
+        }
+        dir
+    })
+}
+
+/// A `world-server run ... --live 127.0.0.1:0` process and the address it serves on (read
+/// from its stderr line `live view: ws://HOST:PORT ...`).
+pub struct LiveRun {
+    pub child: std::process::Child,
+    pub url: String,
+    stderr: std::sync::mpsc::Receiver<String>,
+}
+
+impl LiveRun {
+    /// Starts `world-server run <args> --live 127.0.0.1:0` with its runs under `runs_dir`
+    /// and waits (up to a minute) for it to say where it serves.
+    pub fn start(args: &[&std::ffi::OsStr], runs_dir: &Path) -> Self {
+        use std::io::BufRead;
+        let mut child = std::process::Command::new(bin("world-server"))
+            .arg("run")
+            .args(args)
+            .args(["--live", "127.0.0.1:0"])
+            .env(shared_types::services::RUNS_DIR_ENV, runs_dir)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("world-server starts");
+        let (tx, rx) = std::sync::mpsc::channel();
+        let err = child.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let mut seen = Vec::new();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+        let url = loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match rx.recv_timeout(left) {
+                Ok(line) => match line.split_whitespace().find(|w| w.starts_with("ws://")) {
+                    Some(u) if line.starts_with("live view:") => break u.to_string(),
+                    _ => seen.push(line),
+                },
+                Err(_) => {
+                    let _ = child.kill();
+                    panic!("world-server never said where it serves: {seen:?}");
+                }
+            }
+        };
+        Self {
+            child,
+            url,
+            stderr: rx,
+        }
+    }
+
+    /// `HOST:PORT` of the url.
+    pub fn addr(&self) -> &str {
+        self.url.trim_start_matches("ws://")
+    }
+
+    /// Waits for the run to end; its exit status and the rest of its stderr.
+    pub fn wait(mut self) -> (std::process::ExitStatus, String) {
+        let status = self.child.wait().expect("world-server exits");
+        let rest: Vec<String> = self.stderr.try_iter().collect();
+        (status, rest.join("\n"))
+    }
+}
+
+/// Runs the live-view client (`ws_client.mjs URL MODE TIMEOUT_S`) in the background.
+pub fn ws_client(url: &str, mode: &str, timeout_s: u32) -> std::process::Child {
+    std::process::Command::new("node")
+        .arg("ws_client.mjs")
+        .args([url, mode, &timeout_s.to_string()])
+        .current_dir(ws_client_dir())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("node runs")
+}
+
+/// The JSON report of a finished [`ws_client`].
+pub fn ws_client_report(child: std::process::Child) -> serde_json::Value {
+    let out = child.wait_with_output().expect("the client exits");
+    assert!(
+        out.status.success(),
+        "ws client failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "ws client prints JSON ({e}): {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
