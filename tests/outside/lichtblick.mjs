@@ -6,6 +6,8 @@
 //
 // CONFIG: { app: folder of the web build, chromium: executable, colours: { mode: [r,g,b] },
 //           jobs: [{ name, mcap, layout, time (RFC3339), shot (PNG path), wait_s }] }
+//         A live job has `ws` (ws://HOST:PORT of `world-server run --live`) instead of
+//         `mcap` and `time`: the app opens it as a Foxglove WebSocket connection.
 //
 // For each job, in a fresh browser context: serve the app and the file over HTTP (the file
 // with CORS and Range, as the app's remote-file source needs), open the app on the file at
@@ -152,8 +154,16 @@ async function threeDErrors(page, panel) {
   return errors;
 }
 
-async function runJob(browser, app, job) {
+// The app's data source for a job: the recording over HTTP, or the live view.
+async function source(job) {
+  if (job.ws) return { data: null, query: { ds: "foxglove-websocket", "ds.url": job.ws } };
   const data = await serve(path.dirname(job.mcap));
+  const query = { ds: "remote-file", "ds.url": urlOf(data, path.basename(job.mcap)), time: job.time };
+  return { data, query };
+}
+
+async function runJob(browser, app, job) {
+  const { data, query: q } = await source(job);
   const context = await browser.createBrowserContext();
   const page = await context.newPage();
   page.setDefaultTimeout(60000);
@@ -170,8 +180,8 @@ async function runJob(browser, app, job) {
       return [{ kind: "file", name: file.name, getFile: async () => file }];
     };
   }, layoutText);
-  const query = new URLSearchParams({ ds: "remote-file", "ds.url": urlOf(data, path.basename(job.mcap)), time: job.time });
-  const report = { name: job.name, mcap: job.mcap, screenshot: job.shot };
+  const query = new URLSearchParams(q);
+  const report = { name: job.name, mcap: job.mcap ?? job.ws, screenshot: job.shot };
   try {
     const t0 = Date.now();
     await page.goto(`${urlOf(app, "")}?${query}`, { waitUntil: "load", timeout: 120000 });
@@ -202,7 +212,7 @@ async function runJob(browser, app, job) {
     .map((m) => m.text);
   report.console_errors_other = consoleMsgs.filter((m) => m.type === "error" && !ours.test(m.text)).length;
   await context.close();
-  data.close();
+  data?.close();
   note(job.name, "done in", report.seconds, "s");
   return report;
 }

@@ -393,3 +393,6 @@ pub fn ws_client_report(child: std::process::Child) -> serde_json::Value {
         )
     })
 }
+
+/// The Lichtblick real-app harness (h-live-2: moved here from tests/tests/lichtblick.rs).
+pub mod lichtblick;
