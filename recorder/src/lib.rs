@@ -9,6 +9,7 @@
 
 pub mod check;
 pub mod describe;
+pub mod error;
 pub mod info;
 pub mod json;
 pub mod layout;
@@ -25,6 +26,7 @@ pub mod writer;
 pub mod ws;
 pub mod ws_shim;
 
+pub use error::RecordError;
 pub use info::{ObstacleInfo, RecorderReport, WorldInfo};
 pub use recording::{RecordOptions, Recording};
 pub use writer::Existing;

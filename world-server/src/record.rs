@@ -5,7 +5,10 @@
 use crate::scenario::Scenario;
 use crate::sim::geometry::ObstacleSpec;
 use recorder::writer::{numbered, part_path};
-use recorder::{Existing, ObstacleInfo, RecordOptions, RecorderReport, Recording, WorldInfo};
+use recorder::{
+    Existing, ObstacleInfo, RecordError, RecordOptions, RecorderReport, Recording, WorldInfo,
+};
+use shared_types::children::{Late, reap_all};
 use shared_types::frame::{FrameHeader, RobotFrame};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -51,7 +54,7 @@ pub fn default_recording_path(dir: &Path, s: &Scenario) -> PathBuf {
 
 /// Where each tick's frame goes.
 pub trait FrameSink {
-    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String>;
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), RecordError>;
 }
 
 /// One frame path for the recording and the live view: the live view is only offered each
@@ -69,7 +72,7 @@ impl Tee<'_> {
 }
 
 impl FrameSink for Tee<'_> {
-    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String> {
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), RecordError> {
         if let Some(live) = self.live {
             live.offer(header, robots);
         }
@@ -121,27 +124,43 @@ pub fn world_info(s: &Scenario, settings: BTreeMap<String, String>) -> WorldInfo
 }
 
 /// In-process runs feed the recorder library directly.
-pub struct InProcessRecording(Option<Recording>);
+pub struct InProcessRecording {
+    rec: Option<Recording>,
+    path: PathBuf,
+}
 
 impl InProcessRecording {
-    pub fn create(path: &Path, info: WorldInfo, opts: RecordOptions) -> Result<Self, String> {
-        Recording::create(path, info, opts)
-            .map(|r| Self(Some(r)))
-            .map_err(|e| format!("cannot record to {}: {e}", path.display()))
+    pub fn create(path: &Path, info: WorldInfo, opts: RecordOptions) -> Result<Self, RecordError> {
+        let path = path.to_path_buf();
+        match Recording::create(&path, info, opts) {
+            Ok(r) => Ok(Self { rec: Some(r), path }),
+            Err(cause) => Err(RecordError::Create { path, cause }),
+        }
     }
 
-    pub fn finish(&mut self) -> Result<Option<RecorderReport>, String> {
-        self.0
-            .take()
-            .map(|r| r.finish().map_err(|e| e.to_string()))
-            .transpose()
+    fn write_error(&self) -> impl Fn(recorder::writer::WriteError) -> RecordError + '_ {
+        |cause| RecordError::Write {
+            path: self.path.clone(),
+            cause,
+        }
+    }
+
+    pub fn finish(&mut self) -> Result<Option<RecorderReport>, RecordError> {
+        let Some(r) = self.rec.take() else {
+            return Ok(None);
+        };
+        r.finish().map(Some).map_err(self.write_error())
     }
 }
 
 impl FrameSink for InProcessRecording {
-    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String> {
-        match self.0.as_mut() {
-            Some(r) => r.frame(header, robots).map_err(|e| e.to_string()),
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), RecordError> {
+        let err = |cause| RecordError::Write {
+            path: self.path.clone(),
+            cause,
+        };
+        match self.rec.as_mut() {
+            Some(r) => r.frame(header, robots).map_err(err),
             None => Ok(()),
         }
     }
@@ -181,19 +200,30 @@ impl ProcessRecording {
         spawn: Option<(&Path, &Path)>,
         opts: RecordOptions,
         timeout: std::time::Duration,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, RecordError> {
         use iceoryx2::prelude::*;
         use shared_types::services;
         let n = info.robots;
-        let json = serde_json::to_string(info).map_err(|e| e.to_string())?;
-        std::fs::write(services::run_info_file(run), json)
-            .map_err(|e| format!("cannot write run.json: {e}"))?;
-        let cfg = services::iox_config(run, n)?;
+        let dbg = |what| {
+            move |e: &dyn std::fmt::Debug| RecordError::Frames {
+                what,
+                cause: format!("{e:?}"),
+            }
+        };
+        let info_path = services::run_info_file(run);
+        let run_info_error = |cause| RecordError::RunInfo {
+            path: info_path.clone(),
+            cause,
+        };
+        let json = serde_json::to_string(info)
+            .map_err(|e| run_info_error(std::io::Error::other(e.to_string())))?;
+        std::fs::write(&info_path, json).map_err(run_info_error)?;
+        let cfg = services::iox_config(run, n).map_err(RecordError::Config)?;
         let node = NodeBuilder::new()
             .config(&cfg)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| format!("cannot create the recorder node: {e:?}"))?;
+            .map_err(|e| dbg("cannot create the recorder node")(&e))?;
         let svc = node
             .service_builder(&services::frames(run))
             .publish_subscribe::<[RobotFrame]>()
@@ -203,12 +233,12 @@ impl ProcessRecording {
             .max_nodes(4)
             .subscriber_max_buffer_size(recorder::live::frame_buffer(n))
             .create()
-            .map_err(|e| format!("cannot create the frame service: {e:?}"))?;
+            .map_err(|e| dbg("cannot create the frame service")(&e))?;
         let publisher = svc
             .publisher_builder()
             .initial_max_slice_len(n.max(1))
             .create()
-            .map_err(|e| format!("cannot create the frame publisher: {e:?}"))?;
+            .map_err(|e| dbg("cannot create the frame publisher")(&e))?;
         let Some((out, recorder_bin)) = spawn else {
             return Ok(Self::new(publisher, None, run, PathBuf::new(), node));
         };
@@ -228,11 +258,9 @@ impl ProcessRecording {
             .args(existing_flag)
             .stdin(std::process::Stdio::null())
             .spawn()
-            .map_err(|e| {
-                format!(
-                    "cannot start the recorder ({}): {e}",
-                    recorder_bin.display()
-                )
+            .map_err(|cause| RecordError::Spawn {
+                bin: recorder_bin.to_path_buf(),
+                cause,
             })?;
         let mut me = Self::new(publisher, Some(child), run, out.to_path_buf(), node);
         let deadline = std::time::Instant::now() + timeout;
@@ -241,10 +269,10 @@ impl ProcessRecording {
                 && let Ok(Some(status)) = c.try_wait()
             {
                 me.child = None;
-                return Err(format!("the recorder exited during start-up ({status})"));
+                return Err(RecordError::ExitedAtStart(status));
             }
             if std::time::Instant::now() > deadline {
-                return Err(format!("the recorder did not attach within {timeout:?}"));
+                return Err(RecordError::NoAttach(timeout));
             }
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
@@ -327,52 +355,44 @@ impl ProcessRecording {
         if self.died.is_some() {
             return Some(self.died_report());
         }
-        let mut child = self.child.take()?;
-        let deadline = std::time::Instant::now() + timeout;
-        let status = loop {
-            match child.try_wait() {
-                Ok(Some(status)) => break Some(status),
-                Ok(None) if std::time::Instant::now() < deadline => {
-                    std::thread::sleep(std::time::Duration::from_millis(5))
-                }
-                _ => {
-                    // SIGTERM lets it finish the file.
-                    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
-                    break child.wait().ok();
-                }
-            }
-        };
+        let child = self.child.take()?;
+        // Late: SIGTERM, which lets it finish the file.
+        reap_all(vec![child], timeout, Late::Terminate);
+        // The recorder writes its report last, just before it exits with success; a
+        // recorder that failed or was killed leaves none.
         let report =
             std::fs::read_to_string(shared_types::services::recorder_report_file(&self.run))
                 .ok()
                 .and_then(|text| serde_json::from_str(&text).ok());
-        match report {
-            Some(r) if status.is_some_and(|s| s.success()) => Some(r),
-            _ => Some(self.died_report()),
-        }
+        Some(report.unwrap_or_else(|| self.died_report()))
     }
 }
 
 impl FrameSink for ProcessRecording {
-    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), String> {
+    fn frame(&mut self, header: &FrameHeader, robots: &[RobotFrame]) -> Result<(), RecordError> {
         self.check_alive();
         self.frames += u64::from(self.died.is_none());
+        let failed = |what| {
+            move |e: &dyn std::fmt::Debug| RecordError::Frames {
+                what,
+                cause: format!("{e:?}"),
+            }
+        };
         let mut s = self
             .publisher
             .loan_slice_uninit(robots.len())
-            .map_err(|e| format!("frame loan: {e:?}"))?;
+            .map_err(|e| failed("frame loan")(&e))?;
         *s.user_header_mut() = *header;
         let s = s.write_from_slice(robots);
-        s.send().map_err(|e| format!("frame send: {e:?}"))?;
+        s.send().map_err(|e| failed("frame send")(&e))?;
         Ok(())
     }
 }
 
 impl Drop for ProcessRecording {
     fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            unsafe { libc::kill(c.id() as libc::pid_t, libc::SIGTERM) };
-            let _ = c.wait();
+        if let Some(c) = self.child.take() {
+            reap_all(vec![c], Duration::ZERO, Late::Terminate);
         }
     }
 }

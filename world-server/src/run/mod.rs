@@ -38,10 +38,10 @@ pub enum RunError {
     #[error("the agents could not be started: {0}")]
     Agents(#[source] LinkError),
     #[error("the recorder could not be started: {0}")]
-    Recorder(String),
+    Recorder(#[source] recorder::RecordError),
     /// Writing the recording failed.
     #[error("{0}")]
-    Record(String),
+    Record(#[source] recorder::RecordError),
     #[error("{0}")]
     RunDir(String),
     #[error(transparent)]
