@@ -60,12 +60,20 @@ impl std::fmt::Display for ChunkCheck {
     }
 }
 
+/// Why a file's chunk indexes could not be checked.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckError {
+    #[error("cannot read the summary section: {0}")]
+    Summary(#[from] mcap::McapError),
+    /// A cut-off file: run `recorder salvage` first.
+    #[error("the file has no summary section")]
+    NoSummary,
+}
+
 /// Checks a complete file's summary section; `Err` when it has none (a cut-off file: run
 /// `recorder salvage` first).
-pub fn chunk_indexes(file: &McapFile) -> Result<ChunkCheck, String> {
-    let summary = mcap::Summary::read(&file.data)
-        .map_err(|e| format!("cannot read the summary section: {e}"))?
-        .ok_or("the file has no summary section")?;
+pub fn chunk_indexes(file: &McapFile) -> Result<ChunkCheck, CheckError> {
+    let summary = mcap::Summary::read(&file.data)?.ok_or(CheckError::NoSummary)?;
     let without_message_index = summary
         .chunk_indexes
         .iter()

@@ -87,7 +87,7 @@ pub fn describe(path: &Path) -> Result<Description, ReadError> {
                 let _ = writeln!(text, "chunks    {c}");
                 problems.extend(c.problems());
             }
-            Err(e) => problems.push(e),
+            Err(e) => problems.push(e.to_string()),
         }
     }
     Ok(Description { text, problems })
