@@ -312,3 +312,53 @@ impl Drop for LiveServer {
         self.close();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(tick: u64) -> FrameHeader {
+        FrameHeader {
+            tick,
+            ..FrameHeader::default()
+        }
+    }
+
+    #[test]
+    fn a_full_queue_drops_its_oldest_frames_and_counts_them() {
+        let q = Queue::default();
+        let robots = [RobotFrame::default(); 3];
+        for tick in 0..100 {
+            q.push(&header(tick), &robots);
+        }
+        assert_eq!(q.lock().dropped, 100 - QUEUE_FRAMES as u64);
+        q.close();
+        let ticks: Vec<u64> = std::iter::from_fn(|| q.pop())
+            .map(|f| f.header.tick)
+            .collect();
+        let newest: Vec<u64> = (100 - QUEUE_FRAMES as u64..100).collect();
+        assert_eq!(ticks, newest, "the newest frames are kept, in order");
+    }
+
+    #[test]
+    fn a_taken_address_is_a_bind_error_naming_it() {
+        let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = taken.local_addr().unwrap();
+        let info: WorldInfo = serde_json::from_value(serde_json::json!({
+            "scenario": "t", "description": "", "bounds": [[0.0, 0.0], [1.0, 1.0]], "dt": 0.01,
+            "seed": 0, "robots": 1, "radius": 0.5, "safe_distance": 1.0, "sensing_range": 2.0,
+            "rendezvous": [0.5, 0.5], "reach_radius": 1.0, "controller": "nsb",
+            "circulation": "paper", "obstacles": [], "settings": {}
+        }))
+        .unwrap();
+        let err = match LiveServer::start(addr, info, &RecordOptions::default()) {
+            Err(e) => e,
+            Ok(_) => panic!("bound a taken address"),
+        };
+        assert!(matches!(err, LiveServeError::Bind { addr: a, .. } if a == addr));
+        assert!(
+            err.to_string()
+                .starts_with(&format!("cannot serve the live view on {addr}: "))
+        );
+    }
+}
