@@ -1,12 +1,15 @@
 //! The recorder: turns a run's frames into an MCAP file that Foxglove and Lichtblick open,
 //! salvages recordings that were killed, and plots runs.
 //!
-//! [`recording`] decides what is written when, [`scene`] and [`json`] build the messages,
+//! [`topics`] names the channels and their schemas, [`stream`] decides what is written when,
+//! [`scene`] and [`json`] build the messages, [`recording`] writes them to a file,
 //! [`writer`] keeps the file readable whatever happens, [`live`] feeds a recording from a
-//! running world server over iceoryx2, [`salvage`] and [`plot`] work on finished files.
+//! running world server over iceoryx2, [`ws`] serves a run live to Foxglove over WebSocket,
+//! [`salvage`] and [`plot`] work on finished files.
 
 pub mod check;
 pub mod describe;
+pub mod error;
 pub mod info;
 pub mod json;
 pub mod layout;
@@ -16,9 +19,14 @@ pub mod read;
 pub mod recording;
 pub mod salvage;
 pub mod scene;
+pub mod stream;
+pub mod topics;
 pub mod triangulate;
 pub mod writer;
+pub mod ws;
+pub mod ws_shim;
 
+pub use error::RecordError;
 pub use info::{ObstacleInfo, RecorderReport, WorldInfo};
 pub use recording::{RecordOptions, Recording};
 pub use writer::Existing;
