@@ -65,6 +65,20 @@ pub enum Command {
         /// Tiny sizes (a smoke test of every measurement).
         #[arg(long)]
         quick: bool,
+        /// Agent counts of the lockstep and start-up rows [default: 16,64,256,1024, capped
+        /// at what the open-file limit allows; with --quick 1,4].
+        #[arg(long, value_delimiter = ',')]
+        ns: Option<Vec<usize>>,
+    },
+    /// The agent of the bench's bare iceoryx2 floor (started by `bench`, not by hand).
+    #[command(hide = true)]
+    FloorAgent {
+        #[arg(long)]
+        floor: String,
+        #[arg(long)]
+        agents: usize,
+        #[arg(long)]
+        index: usize,
     },
     /// Remove the shared memory and run folders that crashed runs left behind (runs of live
     /// servers are left alone).

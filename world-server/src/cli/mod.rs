@@ -30,7 +30,12 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             out,
             force,
         } => maps(family, count, seed, &out, force),
-        Command::Bench { json, quick } => bench(json.as_deref(), quick),
+        Command::Bench { json, quick, ns } => bench(json.as_deref(), quick, ns),
+        Command::FloorAgent {
+            floor,
+            agents,
+            index,
+        } => crate::lab::floor_agent::main(&floor, agents, index).map_err(CliError::Failed),
         Command::Sweep(r) => sweep(&r),
         Command::Benchmark(b) => match &b.dir {
             Some(dir) => benchmark(dir, &b),
@@ -319,7 +324,7 @@ pub fn sweep(r: &SweepRequest) -> Result<u8, CliError> {
 }
 
 /// `world-server bench`.
-pub fn bench(json: Option<&Path>, quick: bool) -> Result<u8, CliError> {
+pub fn bench(json: Option<&Path>, quick: bool, ns: Option<Vec<usize>>) -> Result<u8, CliError> {
     use crate::lab::perf::{BenchSpec, run_bench, table};
     let agent_bin = sibling("robot-agent")
         .filter(|b| b.is_file())
@@ -328,12 +333,17 @@ pub fn bench(json: Option<&Path>, quick: bool) -> Result<u8, CliError> {
                 "robot-agent not found next to world-server; build the workspace".into(),
             )
         })?;
+    let floor_bin = std::env::current_exe()
+        .map_err(|e| CliError::Failed(format!("cannot find world-server itself: {e}")))?;
     let tmp = std::env::temp_dir();
-    let spec = if quick {
-        BenchSpec::quick(agent_bin, tmp)
+    let mut spec = if quick {
+        BenchSpec::quick(agent_bin, floor_bin, tmp)
     } else {
-        BenchSpec::full(agent_bin, tmp)
+        BenchSpec::full(agent_bin, floor_bin, tmp)
     };
+    if let Some(ns) = ns {
+        spec.agents = ns;
+    }
     run_dir::sweep_stale();
     let report = run_bench(&spec, true).map_err(CliError::Failed)?;
     print!("{}", table(&report));

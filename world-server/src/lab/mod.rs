@@ -4,6 +4,8 @@
 pub mod benchmark;
 pub mod families;
 pub mod family_bench;
+pub(crate) mod floor;
+pub(crate) mod floor_agent;
 pub(crate) mod maps;
 pub(crate) mod perf;
 pub(crate) mod pool;

@@ -1,9 +1,12 @@
 //! `world-server bench`: the performance goals as measurements, each next to a baseline
 //! measured in the same invocation, so ratios survive a noisy machine.
 //!
-//! - lockstep tick time with N agent processes, against the transport floor: the same
-//!   services and event pattern (publish sensing, wake N agents, collect N commands) with
-//!   echo agents that answer at once, and no world;
+//! - lockstep tick time with N agent processes, against two baselines: the bare iceoryx2
+//!   floor ([`super::floor`]: one publisher, N subscriber processes, one event each way,
+//!   written without the project's transport), and the project's own transport with echo
+//!   agents that answer at once and no world;
+//! - start-up per N: spawn to all joined, teardown, a whole 0.1-s run, and the floor's own
+//!   start and teardown;
 //! - realtime at 100 Hz: share of overrun ticks, command staleness;
 //! - in-process throughput at large N;
 //! - the recorder's sustained frame rate.
@@ -12,7 +15,7 @@ use crate::run::run_dir::RunDir;
 use crate::run::summary::{Latency, latency};
 use crate::run::{Agents, RunPlan, Silent, Timing, run};
 use crate::scenario::{Overrides, Scenario};
-use crate::transport::{AgentLink, ProcessAgents, ProcessOptions};
+use crate::transport::{AgentLink, ProcessAgents, ProcessOptions, process_agent_limit};
 use serde::Serialize;
 use shared_types::frame::{FrameHeader, RobotFrame};
 use shared_types::services::RunId;
@@ -33,13 +36,16 @@ pub struct BenchSpec {
     pub recorder_robots: usize,
     pub recorder_frames: u64,
     pub agent_bin: PathBuf,
+    /// The executable whose hidden `floor-agent` subcommand is the floor's agent
+    /// (`world-server` itself).
+    pub floor_bin: PathBuf,
     pub recorder_dir: PathBuf,
 }
 
 impl BenchSpec {
-    pub fn full(agent_bin: PathBuf, recorder_dir: PathBuf) -> Self {
+    pub fn full(agent_bin: PathBuf, floor_bin: PathBuf, recorder_dir: PathBuf) -> Self {
         Self {
-            agents: vec![1, 16, 64, 256],
+            agents: vec![16, 64, 256, 1024],
             lockstep_ticks: 1000,
             realtime_agents: 256,
             realtime_seconds: 30.0,
@@ -48,12 +54,13 @@ impl BenchSpec {
             recorder_robots: 256,
             recorder_frames: 2000,
             agent_bin,
+            floor_bin,
             recorder_dir,
         }
     }
 
     /// Tiny sizes for CI: checks that every measurement runs, not how fast.
-    pub fn quick(agent_bin: PathBuf, recorder_dir: PathBuf) -> Self {
+    pub fn quick(agent_bin: PathBuf, floor_bin: PathBuf, recorder_dir: PathBuf) -> Self {
         Self {
             agents: vec![1, 4],
             lockstep_ticks: 50,
@@ -64,19 +71,43 @@ impl BenchSpec {
             recorder_robots: 16,
             recorder_frames: 50,
             agent_bin,
+            floor_bin,
             recorder_dir,
         }
     }
 }
 
+/// Lockstep tick time at one N, microseconds, with its two baselines.
 #[derive(Debug, Clone, Serialize)]
 pub struct LockstepRow {
     pub agents: usize,
+    /// A whole lockstep run: world, sensing, controller agents.
     pub project_us: Latency,
+    /// The project's transport alone: the same services, echo agents, no world.
+    pub transport_us: Latency,
+    /// The bare iceoryx2 floor.
     pub floor_us: Latency,
-    /// project p50 / floor p50, and the same for p99.
+    /// project / floor, p50 and p99 (the goal: p50 <= 1.2 at 16, 64, 256).
     pub ratio_p50: f64,
     pub ratio_p99: f64,
+    /// transport / floor, p50 and p99: what the project's transport adds by itself.
+    pub transport_ratio_p50: f64,
+    pub transport_ratio_p99: f64,
+}
+
+/// Start-up and teardown at one N, seconds.
+#[derive(Debug, Clone, Serialize)]
+pub struct StartupRow {
+    pub agents: usize,
+    /// Project: from creating the first service until every agent had joined.
+    pub joined_s: f64,
+    /// Project: from stopping until every agent was reaped and the run's files removed.
+    pub teardown_s: f64,
+    /// A whole `run` of 0.1 s (10 lockstep ticks) with controller agents: start to summary.
+    pub run_0_1s_s: f64,
+    /// The bare floor: spawn to every agent's hello, and its teardown.
+    pub floor_start_s: f64,
+    pub floor_teardown_s: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -107,7 +138,12 @@ pub struct RecorderRow {
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
     pub machine: String,
+    /// Load average when the bench started (1, 5, 15 minutes).
+    pub load: [f64; 3],
+    /// What the bench changed from what was asked (N capped by the open-file limit).
+    pub notes: Vec<String>,
     pub lockstep: Vec<LockstepRow>,
+    pub startup: Vec<StartupRow>,
     pub realtime: Option<RealtimeRow>,
     pub inprocess: Vec<ThroughputRow>,
     pub recorder: Option<RecorderRow>,
@@ -146,13 +182,21 @@ fn process_opts(spec: &BenchSpec, run: RunId, echo: bool, n: usize) -> ProcessOp
     }
 }
 
-/// The floor: `ticks` lockstep rounds with echo agents and no world.
-fn floor(spec: &BenchSpec, n: usize, ticks: u64) -> Result<Latency, String> {
+/// What the project's transport measured with echo agents.
+struct Transport {
+    tick_us: Latency,
+    joined_s: f64,
+    teardown_s: f64,
+}
+
+/// The project's transport alone: `ticks` lockstep rounds with echo agents and no world.
+fn transport(spec: &BenchSpec, n: usize, ticks: u64) -> Result<Transport, String> {
     let run = RunId::fresh();
-    let _dir = RunDir::create(&run)?;
+    let dir = RunDir::create(&run)?;
     let sc = swarm(n, 1.0, 1)?;
     let mut link = ProcessAgents::start(&sc.agent_configs(), process_opts(spec, run, true, n))
         .map_err(|e| e.to_string())?;
+    let joined_s = link.joined_after().as_secs_f64();
     let mut sensing = vec![Sensing::default(); n];
     let mut commands: Vec<Option<Command>> = vec![None; n];
     let mut samples = Vec::with_capacity(ticks as usize);
@@ -170,11 +214,18 @@ fn floor(spec: &BenchSpec, n: usize, ticks: u64) -> Result<Latency, String> {
             .map_err(|e| e.to_string())?;
         samples.push(t.elapsed().as_secs_f64() * 1e6);
         if commands.iter().any(Option::is_none) {
-            return Err(format!("floor: an echo agent missed tick {tick}"));
+            return Err(format!("transport: an echo agent missed tick {tick}"));
         }
         commands.iter_mut().for_each(|c| *c = None);
     }
-    Ok(latency(&mut samples))
+    let t = Instant::now();
+    drop(link);
+    drop(dir);
+    Ok(Transport {
+        tick_us: latency(&mut samples),
+        joined_s,
+        teardown_s: t.elapsed().as_secs_f64(),
+    })
 }
 
 fn project(
@@ -249,32 +300,78 @@ fn machine() -> String {
     format!("{cores} cores, {cpu}")
 }
 
-/// Runs every measurement, reporting progress on stderr.
-pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String> {
-    let say = |m: String| {
-        if progress {
-            eprintln!("bench: {m}");
+fn load_average() -> [f64; 3] {
+    let text = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let mut v = text.split_whitespace().map(|x| x.parse().unwrap_or(0.0));
+    [(); 3].map(|()| v.next().unwrap_or(0.0))
+}
+
+/// The agent counts to measure: each asked N, capped at what the open-file limit holds
+/// (with a note saying so).
+fn agent_counts(asked: &[usize]) -> Result<(Vec<usize>, Vec<String>), String> {
+    let limit = process_agent_limit();
+    let mut counts = Vec::new();
+    let mut notes = Vec::new();
+    for &n in asked {
+        if n == 0 || n > crate::cli::MAX_PROCESS_AGENTS {
+            return Err(format!(
+                "bench --ns: {n} agents is not 1 to {}",
+                crate::cli::MAX_PROCESS_AGENTS
+            ));
         }
-    };
-    let mut lockstep = Vec::new();
-    for &n in &spec.agents {
-        say(format!("lockstep, {n} agent processes: floor"));
-        let f = floor(spec, n, spec.lockstep_ticks)?;
-        say(format!("lockstep, {n} agent processes: project"));
-        let p =
-            project(spec, n, spec.lockstep_ticks as f64 * 0.01, Timing::Lockstep)?.tick_latency_us;
-        lockstep.push(LockstepRow {
-            agents: n,
-            ratio_p50: p.p50 / f.p50.max(1e-9),
-            ratio_p99: p.p99 / f.p99.max(1e-9),
-            project_us: p,
-            floor_us: f,
-        });
+        let m = n.min(limit);
+        if m < n {
+            notes.push(format!(
+                "{n} agents capped at {m}: the open-file limit holds {limit} agent processes"
+            ));
+        }
+        if !counts.contains(&m) {
+            counts.push(m);
+        }
     }
-    say(format!(
-        "realtime, {} agents, {} s",
-        spec.realtime_agents, spec.realtime_seconds
-    ));
+    Ok((counts, notes))
+}
+
+/// Every measurement at `n` agent processes: the bare floor, the transport with echo agents,
+/// a lockstep run and a whole 0.1-s run.
+fn at_scale(
+    spec: &BenchSpec,
+    n: usize,
+    say: &dyn Fn(String),
+) -> Result<(LockstepRow, StartupRow), String> {
+    say(format!("{n} agent processes: bare iceoryx2 floor"));
+    let f = super::floor::measure(&spec.floor_bin, n, spec.lockstep_ticks)?;
+    say(format!("{n} agent processes: transport with echo agents"));
+    let t = transport(spec, n, spec.lockstep_ticks)?;
+    say(format!("{n} agent processes: lockstep run"));
+    let p = project(spec, n, spec.lockstep_ticks as f64 * 0.01, Timing::Lockstep)?.tick_latency_us;
+    say(format!("{n} agent processes: a whole 0.1-s run"));
+    let started = Instant::now();
+    project(spec, n, 0.1, Timing::Lockstep)?;
+    let run_0_1s_s = started.elapsed().as_secs_f64();
+    let ratio = |a: f64, b: f64| a / b.max(1e-9);
+    let row = LockstepRow {
+        agents: n,
+        ratio_p50: ratio(p.p50, f.round_us.p50),
+        ratio_p99: ratio(p.p99, f.round_us.p99),
+        transport_ratio_p50: ratio(t.tick_us.p50, f.round_us.p50),
+        transport_ratio_p99: ratio(t.tick_us.p99, f.round_us.p99),
+        project_us: p,
+        transport_us: t.tick_us,
+        floor_us: f.round_us,
+    };
+    let start = StartupRow {
+        agents: n,
+        joined_s: t.joined_s,
+        teardown_s: t.teardown_s,
+        run_0_1s_s,
+        floor_start_s: f.start_s,
+        floor_teardown_s: f.teardown_s,
+    };
+    Ok((row, start))
+}
+
+fn realtime_row(spec: &BenchSpec) -> Result<RealtimeRow, String> {
     let rt = project(
         spec,
         spec.realtime_agents,
@@ -285,14 +382,38 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         .staleness
         .clone()
         .ok_or("realtime runs report staleness")?;
-    let realtime = Some(RealtimeRow {
+    Ok(RealtimeRow {
         agents: spec.realtime_agents,
         hz: 100.0,
         seconds: spec.realtime_seconds,
         overrun_share: rt.overrun_share,
         staleness_ticks: st.ticks,
         staleness_us: st.us,
-    });
+    })
+}
+
+/// Runs every measurement, reporting progress on stderr.
+pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String> {
+    let say = |m: String| {
+        if progress {
+            eprintln!("bench: {m}");
+        }
+    };
+    let load = load_average();
+    let (counts, notes) = agent_counts(&spec.agents)?;
+    notes.iter().for_each(|n| say(n.clone()));
+    let mut lockstep = Vec::new();
+    let mut startup = Vec::new();
+    for &n in &counts {
+        let (l, s) = at_scale(spec, n, &say)?;
+        lockstep.push(l);
+        startup.push(s);
+    }
+    say(format!(
+        "realtime, {} agents, {} s",
+        spec.realtime_agents, spec.realtime_seconds
+    ));
+    let realtime = Some(realtime_row(spec)?);
     let mut inprocess = Vec::new();
     for &n in &spec.inprocess_robots {
         say(format!("in-process, {n} robots"));
@@ -308,39 +429,89 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
     let recorder = Some(recorder_rate(spec)?);
     Ok(BenchReport {
         machine: machine(),
+        load,
+        notes,
         lockstep,
+        startup,
         realtime,
         inprocess,
         recorder,
     })
 }
 
-/// The table printed at the end.
-pub fn table(r: &BenchReport) -> String {
-    let mut s = format!("machine: {}\n\n", r.machine);
+fn met(ok: bool) -> &'static str {
+    if ok { "met" } else { "not met" }
+}
+
+/// The lockstep section: project and baselines, and the ratio goal (p50 <= 1.2x the floor
+/// at 16, 64 and 256 agents).
+fn lockstep_table(s: &mut String, r: &BenchReport) {
     let _ = writeln!(
         s,
-        "| lockstep, agent processes | project p50 / p99 | floor p50 / p99 | ratio p50 / p99 | goal ratio <= 1.2 |"
+        "| lockstep, agent processes | project p50 / p99 | transport (echo) p50 / p99 | bare floor p50 / p99 | project / floor p50 / p99 | transport / floor p50 | goal p50 <= 1.2 |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for l in &r.lockstep {
+        let goal = if [16, 64, 256].contains(&l.agents) {
+            met(l.ratio_p50 <= 1.2)
+        } else {
+            "-"
+        };
         let _ = writeln!(
             s,
-            "| {} | {:.0} / {:.0} us | {:.0} / {:.0} us | {:.2} / {:.2} | {} |",
+            "| {} | {:.0} / {:.0} us | {:.0} / {:.0} us | {:.0} / {:.0} us | {:.2} / {:.2} | {:.2} | {goal} |",
             l.agents,
             l.project_us.p50,
             l.project_us.p99,
+            l.transport_us.p50,
+            l.transport_us.p99,
             l.floor_us.p50,
             l.floor_us.p99,
             l.ratio_p50,
             l.ratio_p99,
-            if l.ratio_p50 <= 1.2 && l.ratio_p99 <= 1.2 {
-                "met"
-            } else {
-                "not met"
-            }
+            l.transport_ratio_p50,
         );
     }
+}
+
+/// The start-up section, with the goals: 256 agents joined within 1.5 s and a 0.1-s run
+/// under 2.5 s; 1,024 joined within 6 s.
+fn startup_table(s: &mut String, r: &BenchReport) {
+    let _ = writeln!(
+        s,
+        "\n| start-up, agent processes | spawn to all joined | teardown | whole 0.1-s run | bare floor start / teardown | goal |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
+    for t in &r.startup {
+        let goal = match t.agents {
+            256 => format!(
+                "joined <= 1.5 s: {}; run < 2.5 s: {}",
+                met(t.joined_s <= 1.5),
+                met(t.run_0_1s_s < 2.5)
+            ),
+            1024 => format!("joined <= 6 s: {}", met(t.joined_s <= 6.0)),
+            _ => "-".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} s | {:.2} s | {:.2} s | {:.2} / {:.2} s | {goal} |",
+            t.agents, t.joined_s, t.teardown_s, t.run_0_1s_s, t.floor_start_s, t.floor_teardown_s
+        );
+    }
+}
+
+/// The table printed at the end.
+pub fn table(r: &BenchReport) -> String {
+    let mut s = format!(
+        "machine: {}, load average {:.2} / {:.2} / {:.2} at the start\n",
+        r.machine, r.load[0], r.load[1], r.load[2]
+    );
+    for n in &r.notes {
+        let _ = writeln!(s, "note: {n}");
+    }
+    s.push('\n');
+    lockstep_table(&mut s, r);
+    startup_table(&mut s, r);
     if let Some(rt) = &r.realtime {
         let _ = writeln!(
             s,
