@@ -382,11 +382,20 @@ fn port<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, Contrac
 }
 
 /// The server's ports for one robot.
+///
+/// The control publisher is held only while the agent may need a control message: from its
+/// start until it has joined, and again at the stop. Releasing it in between frees five of
+/// the server's open files per robot (the service's static config and dynamic segment, the
+/// port tag, the publisher's data segment and its connection), which is what lets 1,024
+/// agents fit under an open-file limit of 20,000. The service itself lives on while the
+/// agent holds it.
 pub struct ServerPorts {
+    pub robot: u32,
     pub sense: Publisher<Ipc, Sensing, ()>,
-    pub control: Publisher<Ipc, Control, ()>,
     pub wake: Notifier<Ipc>,
     pub commands: Subscriber<Ipc, Command, ()>,
+    control: Option<Publisher<Ipc, Control, ()>>,
+    agents: usize,
 }
 
 impl ServerPorts {
@@ -403,19 +412,68 @@ impl ServerPorts {
         let control = control_service(node, run, robot, side)?;
         let cmd = command_service(node, run, robot, side)?;
         Ok(Self {
+            robot,
             sense: port("sense publisher", sense.publisher_builder().create())?,
-            control: port("control publisher", control.publisher_builder().create())?,
+            control: Some(port(
+                "control publisher",
+                control.publisher_builder().create(),
+            )?),
             wake: port("wake-up notifier", wake.notifier_builder().create())?,
             commands: port(
                 "command subscriber",
                 cmd.subscriber_builder().buffer_size(4).create(),
             )?,
+            agents,
         })
     }
 
-    /// Sends a control message and rings the agent.
-    pub fn send_control(&self, c: Control) -> Result<(), String> {
-        self.control
+    /// Lets go of the control publisher (the agent has read its configuration).
+    pub fn release_control(&mut self) {
+        self.control = None;
+    }
+
+    /// Whether the control publisher is held now.
+    pub fn holds_control(&self) -> bool {
+        self.control.is_some()
+    }
+
+    /// The control publisher, taken again if it was released: the service is opened while
+    /// the agent holds it, created anew if it is gone (its agent died and was cleaned up).
+    pub fn acquire_control(
+        &mut self,
+        node: &Node<Ipc>,
+        run: &RunId,
+    ) -> Result<&Publisher<Ipc, Control, ()>, ContractError> {
+        if self.control.is_none() {
+            let service = match control_service(node, run, self.robot, Side::Open) {
+                Ok(s) => s,
+                Err(_) => control_service(
+                    node,
+                    run,
+                    self.robot,
+                    Side::Create {
+                        agents: self.agents,
+                    },
+                )?,
+            };
+            self.control = Some(port(
+                "control publisher",
+                service.publisher_builder().create(),
+            )?);
+        }
+        Ok(self.control.as_ref().expect("acquired above"))
+    }
+
+    /// Sends a control message and rings the agent, taking the control publisher again if
+    /// it was released (it is then held until [`Self::release_control`]).
+    pub fn send_control(
+        &mut self,
+        node: &Node<Ipc>,
+        run: &RunId,
+        c: Control,
+    ) -> Result<(), String> {
+        self.acquire_control(node, run)
+            .map_err(|e| e.to_string())?
             .send_copy(c)
             .map_err(|e| format!("control: {e:?}"))?;
         self.wake

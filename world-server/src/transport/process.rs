@@ -73,12 +73,25 @@ pub fn default_join_timeout(agents: usize) -> Duration {
     Duration::from_secs(10) + Duration::from_millis(50) * agents as u32
 }
 
-/// Open files the server holds per agent: iceoryx2 keeps a descriptor for every shared-memory
-/// segment and socket of the four services and their connections. Measured: about 20 per
-/// agent at 64 and 256 agents, 26 at 1,024 (the 773rd agent hit a limit of 20,000).
-const FDS_PER_AGENT: u64 = 26;
+/// Open files the server holds per joined agent. Measured at 64 and 256 agents (`ls
+/// /proc/<pid>/fd`): 16 per agent: for the sense, wake and command services each the static
+/// config, the dynamic segment and a port tag (9); the sense publisher's data segment, the
+/// agent's command data segment and their two connections (4); the wake-up socket and its
+/// event segment (2); the stderr pipe (1). One more is kept as a margin.
+const FDS_PER_AGENT: u64 = 17;
+/// A joining agent's control publisher and service cost five more (static config, dynamic
+/// segment, port tag, data segment, connection); they are let go once it has joined.
+const FDS_PER_JOINING: u64 = 5;
+/// At most this many agents join at once during the start, which bounds what the control
+/// publishers of joining agents cost.
+const MAX_JOINING: usize = 128;
 /// Open files the server holds besides its agents (recorder, logs, iceoryx2's own).
 const FDS_BASE: u64 = 256;
+
+/// Open files a run of `agents` agents needs at most.
+fn fds_needed(agents: usize) -> u64 {
+    FDS_BASE + agents as u64 * FDS_PER_AGENT + agents.min(MAX_JOINING) as u64 * FDS_PER_JOINING
+}
 
 /// The most agent processes this server can run under its open-file limit (the hard limit,
 /// which the server raises its soft limit to).
@@ -91,14 +104,15 @@ pub fn process_agent_limit() -> usize {
     if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
         return 0;
     }
-    (lim.rlim_max.saturating_sub(FDS_BASE) / FDS_PER_AGENT) as usize
+    let joining = MAX_JOINING as u64 * FDS_PER_JOINING;
+    (lim.rlim_max.saturating_sub(FDS_BASE + joining) / FDS_PER_AGENT) as usize
 }
 
 /// Raises the open-file limit (soft, and hard where allowed) to what `agents` agents need, or
 /// says clearly why the run cannot start: past the limit iceoryx2 silently fails to connect
 /// to the last agents, which then never get their sensing.
 fn ensure_fd_limit(agents: usize) -> Result<(), LinkError> {
-    let need = agents as u64 * FDS_PER_AGENT + FDS_BASE;
+    let need = fds_needed(agents);
     let mut lim = libc::rlimit {
         rlim_cur: 0,
         rlim_max: 0,
@@ -279,6 +293,9 @@ impl Drop for ProcessAgents {
 impl Session {
     fn start(configs: &[AgentConfig], opts: ProcessOptions) -> Result<Self, LinkError> {
         let started = Instant::now();
+        // The join timeout covers the spawning too: an agent started first, with the same
+        // timeout, then never gives up before the server does.
+        let deadline = started + opts.join_timeout;
         let n = configs.len();
         run_dir::raise_fd_limit();
         ensure_fd_limit(n)?;
@@ -315,19 +332,23 @@ impl Session {
             if !me.opts.spawn_skip.contains(&(i as u32)) {
                 me.spawn(i)?;
             }
-            // Configure the agents that are already up, so their events never pile up.
+            // Configure the agents that are already up, so their events never pile up, and
+            // keep at most MAX_JOINING agents joining at once.
             me.collect(Duration::ZERO, u64::MAX, &mut [])?;
+            me.wait_joining_at_most(deadline, MAX_JOINING - 1)?;
         }
-        // The join timeout covers the spawning too: an agent started first, with the same
-        // timeout, then never gives up before the server does.
-        let deadline = started + me.opts.join_timeout;
         me.wait_joined(deadline)?;
         me.joined_after = started.elapsed();
         Ok(me)
     }
 
     /// Starts robot `i`'s agent in a process group of its own, handing it the join timeout.
+    /// Its control publisher is taken first (a restarted agent needs its configuration).
     fn spawn(&mut self, i: usize) -> Result<(), LinkError> {
+        self.robots[i]
+            .ports
+            .acquire_control(&self.node, &self.opts.run)
+            .map_err(err(format!("control service of robot {i}")))?;
         let bin = &self.opts.agent_bin;
         let mut cmd = std::process::Command::new(bin);
         cmd.args(&self.opts.agent_args)
@@ -355,9 +376,19 @@ impl Session {
     /// Answers `Attached` with the configuration until every robot has joined or `deadline`
     /// passes; an agent that exits while joining fails the start.
     fn wait_joined(&mut self, deadline: Instant) -> Result<(), LinkError> {
+        self.wait_joining_at_most(deadline, 0)
+    }
+
+    /// Like [`Self::wait_joined`], until at most `most` robots are still joining (with
+    /// `most > 0`, only agents the server started count: hand-started ones may come later).
+    fn wait_joining_at_most(&mut self, deadline: Instant, most: usize) -> Result<(), LinkError> {
         let mut next_poll = Instant::now() + JOIN_POLL;
         loop {
-            if self.robots.iter().all(|r| r.state != State::Joining) {
+            let joining = self
+                .robots
+                .iter()
+                .filter(|r| r.state == State::Joining && (most == 0 || r.child.is_some()));
+            if joining.count() <= most {
                 return Ok(());
             }
             let now = Instant::now();
@@ -453,11 +484,12 @@ impl Session {
         match e.kind {
             AgentEventKind::Attached if r.state == State::Joining => {
                 r.ports
-                    .send_control(Control::configure(r.config))
+                    .send_control(&self.node, &self.opts.run, Control::configure(r.config))
                     .map_err(err(format!("configuring agent {id}")))?;
             }
             AgentEventKind::Joined if r.state == State::Joining => {
                 r.state = State::Live;
+                r.ports.release_control();
                 if r.starts > 1 {
                     self.events.push(LinkEvent {
                         robot: id as u32,
@@ -611,8 +643,11 @@ impl Drop for Session {
     /// any still running after it), and cleans up the nodes of agents that did not exit
     /// cleanly. The run's shared memory and directory go with its `RunDir`.
     fn drop(&mut self) {
-        for r in &self.robots {
-            let _ = r.ports.send_control(Control::stop());
+        // Agents that are down get no stop (and keep no control service alive).
+        for r in self.robots.iter_mut().filter(|r| r.state != State::Down) {
+            let _ = r
+                .ports
+                .send_control(&self.node, &self.opts.run, Control::stop());
         }
         let running: Vec<Child> = self
             .robots
