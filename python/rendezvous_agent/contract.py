@@ -297,8 +297,8 @@ def command_ready_service(run: str) -> str:
 def iox_config(run: str) -> Any:
     """The run's iceoryx2 configuration, as ``services::iox_config(run, 0)`` builds it.
 
-    Dead-node cleanup is left to the server (a node scan per agent start and exit would be
-    O(N^2) over a run).
+    Dead-node cleanup is left to the server (a node scan per agent start and exit, or per
+    service open, would be O(N^2) over a run).
     """
     import iceoryx2 as iox
 
@@ -307,6 +307,7 @@ def iox_config(run: str) -> Any:
     cfg.global_cfg.root_path = iox.Path.new(iox_root(run))
     cfg.global_cfg.node.cleanup_dead_nodes_on_creation = False
     cfg.global_cfg.node.cleanup_dead_nodes_on_destruction = False
+    cfg.global_cfg.service.cleanup_dead_nodes_on_open = False
     cfg.defaults.publish_subscribe.subscriber_expired_connection_buffer = 128 + 8
     return cfg
 

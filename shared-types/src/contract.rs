@@ -177,8 +177,10 @@ impl AgentEvent {
 }
 
 /// The iceoryx2 configuration of a run: its own prefix and root path, limits raised for
-/// `max_agents` agents, and dead-node cleanup left to the server (a node scan per agent
-/// start and exit is O(N^2) over a run).
+/// `max_agents` agents, and dead-node cleanup left to the server: a node scan per agent
+/// start and exit, or per service open (which reads and parses the details file of every
+/// node attached to the service, N of them for the shared `cmd_ready` event), is O(N^2)
+/// over a run.
 pub fn iox_config(run: &RunId, max_agents: usize) -> Result<Config, String> {
     let mut cfg = Config::default();
     cfg.global.prefix =
@@ -189,6 +191,7 @@ pub fn iox_config(run: &RunId, max_agents: usize) -> Result<Config, String> {
     );
     cfg.global.node.cleanup_dead_nodes_on_creation = false;
     cfg.global.node.cleanup_dead_nodes_on_destruction = false;
+    cfg.global.service.cleanup_dead_nodes_on_open = false;
     cfg.defaults
         .publish_subscribe
         .subscriber_expired_connection_buffer = max_agents.max(128) + 8;

@@ -75,7 +75,7 @@ impl FloorId {
     }
 
     /// The iceoryx2 configuration: this floor's prefix and root, no dead-node scans (they
-    /// cost O(N) per node creation), room for N expired connections.
+    /// cost O(N) per node creation and service open), room for N expired connections.
     pub fn config(&self, agents: usize) -> Result<Config, String> {
         let mut cfg = Config::default();
         cfg.global.prefix =
@@ -86,6 +86,7 @@ impl FloorId {
         cfg.global.set_root_path(&path);
         cfg.global.node.cleanup_dead_nodes_on_creation = false;
         cfg.global.node.cleanup_dead_nodes_on_destruction = false;
+        cfg.global.service.cleanup_dead_nodes_on_open = false;
         cfg.defaults
             .publish_subscribe
             .subscriber_expired_connection_buffer = agents + 8;
