@@ -1,8 +1,9 @@
 //! The process runtime at scale (structure only, never timings): 1,024 agent processes start,
-//! run 10 lockstep ticks and stop, with nothing left in `/dev/shm` or the run root. Where the
-//! open-file limit cannot hold 1,024 agents (about 26 descriptors each in the server; a hard
-//! limit of 20,000 holds 759), the test runs the most that it can hold, and checks that one
-//! more than that is refused up front with a message naming the limit.
+//! run 10 lockstep ticks and stop, with nothing left in `/dev/shm` or the run root, and the
+//! same trajectory digest as the run in-process. The server holds about 17 descriptors per
+//! agent, so a hard open-file limit of 20,000 holds 1,024 agents; where the limit cannot
+//! (below about 18,300), the test runs the most that it can hold, and checks that one more
+//! than that is refused up front with a message naming the limit.
 
 use rendezvous_tests::{Scratch, bin};
 use serde_json::Value;
@@ -116,4 +117,29 @@ fn a_thousand_and_twenty_four_agents_start_tick_and_stop_clean() {
     }
     let left = leftovers(&run, &runs);
     assert!(left.is_empty(), "left behind: {left:?}");
+    let inproc = RunId::parse("scale-inproc").unwrap();
+    let o = run_grid_in_process(&dir, agents, &inproc);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let i: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path(&format!("{inproc}.json"))).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(s["trajectory_digest"], i["trajectory_digest"]);
+}
+
+fn run_grid_in_process(dir: &Scratch, n: usize, run: &RunId) -> std::process::Output {
+    Command::new(bin("world-server"))
+        .arg("run")
+        .arg(dir.path(&format!("grid-{n}.toml")))
+        .args([
+            "--agents",
+            "in-process",
+            "--no-record",
+            "--quiet",
+            "--summary",
+        ])
+        .arg(dir.path(&format!("{run}.json")))
+        .env(services::RUNS_DIR_ENV, dir.path("runs"))
+        .output()
+        .expect("world-server starts")
 }

@@ -414,7 +414,7 @@ pub fn check(path: &Path) -> Result<u8, CliError> {
 }
 
 /// How many agent processes one run may start here: the server's cap and what its
-/// open-file limit allows (about 26 descriptors per agent).
+/// open-file limit allows (about 17 descriptors per agent).
 struct ProcessLimit {
     fd_limit: usize,
 }

@@ -639,9 +639,12 @@ impl Session {
 }
 
 impl Drop for Session {
-    /// Tells every agent to stop, reaps them all within one shared grace period (SIGKILL for
-    /// any still running after it), and cleans up the nodes of agents that did not exit
-    /// cleanly. The run's shared memory and directory go with its `RunDir`.
+    /// Tells every agent to stop and reaps them all within one shared grace period (SIGKILL
+    /// for any still running after it). Agents that had to be killed leave dead iceoryx2
+    /// nodes behind; they are not cleaned up here: iceoryx2's dead-node cleanup lists every
+    /// connection in `/dev/shm` for each port of each dead node (at 1,024 agents, seconds
+    /// per node), while the run's `RunDir` removes the whole root and every shared-memory
+    /// object of the run at once.
     fn drop(&mut self) {
         // Agents that are down get no stop (and keep no control service alive).
         for r in self.robots.iter_mut().filter(|r| r.state != State::Down) {
@@ -654,9 +657,6 @@ impl Drop for Session {
             .iter_mut()
             .filter_map(|r| r.child.take())
             .collect();
-        let reaped = children::reap_all(running, stop_grace(self.robots.len()), Late::Kill);
-        if reaped.late > 0 {
-            let _ = self.node.try_cleanup_dead_nodes();
-        }
+        children::reap_all(running, stop_grace(self.robots.len()), Late::Kill);
     }
 }
