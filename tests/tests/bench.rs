@@ -18,6 +18,7 @@ fn a_quick_bench_reports_every_measurement() {
     let table = String::from_utf8_lossy(&o.stdout);
     for head in [
         "| lockstep, agent processes |",
+        "| start-up, agent processes |",
         "| realtime |",
         "| in-process |",
         "| recorder |",
@@ -27,13 +28,36 @@ fn a_quick_bench_reports_every_measurement() {
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let lockstep = r["lockstep"].as_array().unwrap();
     assert_eq!(lockstep.len(), 2);
-    for l in lockstep {
+    for (l, n) in lockstep.iter().zip([1, 4]) {
+        assert_eq!(l["agents"], n);
         for k in ["p50", "p99", "max"] {
-            assert!(l["project_us"][k].as_f64().unwrap() > 0.0);
-            assert!(l["floor_us"][k].as_f64().unwrap() > 0.0);
+            for m in ["project_us", "transport_us", "floor_us"] {
+                assert!(l[m][k].as_f64().unwrap() > 0.0, "{m} {k}: {l}");
+            }
         }
-        assert!(l["ratio_p50"].as_f64().unwrap() > 0.0);
+        for k in [
+            "ratio_p50",
+            "ratio_p99",
+            "transport_ratio_p50",
+            "transport_ratio_p99",
+        ] {
+            assert!(l[k].as_f64().unwrap() > 0.0, "{k}: {l}");
+        }
     }
+    // Start-up per N: the project's join and teardown, a whole 0.1-s run, the floor's own.
+    let startup = r["startup"].as_array().unwrap();
+    assert_eq!(startup.len(), 2);
+    for (t, n) in startup.iter().zip([1, 4]) {
+        assert_eq!(t["agents"], n);
+        for k in ["joined_s", "run_0_1s_s", "floor_start_s"] {
+            assert!(t[k].as_f64().unwrap() > 0.0, "{k}: {t}");
+        }
+        for k in ["teardown_s", "floor_teardown_s"] {
+            assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
+        }
+    }
+    assert_eq!(r["load"].as_array().unwrap().len(), 3);
+    assert!(r["notes"].as_array().unwrap().is_empty());
     let rt = &r["realtime"];
     assert!((0.0..=1.0).contains(&rt["overrun_share"].as_f64().unwrap()));
     assert!(rt["staleness_us"]["p50"].as_f64().unwrap() >= 0.0);
@@ -45,4 +69,19 @@ fn a_quick_bench_reports_every_measurement() {
         .map(|d| d.flatten().map(|e| e.path()).collect())
         .unwrap_or_default();
     assert!(left.is_empty(), "{left:?}");
+    // The bare floor checks its own leftovers (its prefix and root on /dev/shm) and fails
+    // the bench if any remain: the success above covers it.
+}
+
+#[test]
+fn bench_refuses_agent_counts_it_cannot_run() {
+    for ns in ["0", "2000", "16,x"] {
+        let o = Command::new(bin("world-server"))
+            .args(["bench", "--quick", "--ns", ns])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "--ns {ns}: {err}");
+        assert!(err.contains("--ns") || err.contains("ns"), "{err}");
+    }
 }

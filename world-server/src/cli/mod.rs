@@ -325,7 +325,10 @@ pub fn sweep(r: &SweepRequest) -> Result<u8, CliError> {
 
 /// `world-server bench`.
 pub fn bench(json: Option<&Path>, quick: bool, ns: Option<Vec<usize>>) -> Result<u8, CliError> {
-    use crate::lab::perf::{BenchSpec, run_bench, table};
+    use crate::lab::perf::{BenchSpec, check_agent_counts, run_bench, table};
+    if let Some(ns) = &ns {
+        check_agent_counts(ns).map_err(CliError::BadInput)?;
+    }
     let agent_bin = sibling("robot-agent")
         .filter(|b| b.is_file())
         .ok_or_else(|| {

@@ -306,19 +306,24 @@ fn load_average() -> [f64; 3] {
     [(); 3].map(|()| v.next().unwrap_or(0.0))
 }
 
+/// Refuses agent counts no run could start: 0, or more than one run may start.
+pub fn check_agent_counts(asked: &[usize]) -> Result<(), String> {
+    let max = crate::cli::MAX_PROCESS_AGENTS;
+    match asked.iter().find(|&&n| n == 0 || n > max) {
+        Some(n) => Err(format!("bench --ns: {n} agents is not within 1 to {max}")),
+        None if asked.is_empty() => Err("bench --ns: no agent counts".into()),
+        None => Ok(()),
+    }
+}
+
 /// The agent counts to measure: each asked N, capped at what the open-file limit holds
 /// (with a note saying so).
 fn agent_counts(asked: &[usize]) -> Result<(Vec<usize>, Vec<String>), String> {
+    check_agent_counts(asked)?;
     let limit = process_agent_limit();
     let mut counts = Vec::new();
     let mut notes = Vec::new();
     for &n in asked {
-        if n == 0 || n > crate::cli::MAX_PROCESS_AGENTS {
-            return Err(format!(
-                "bench --ns: {n} agents is not 1 to {}",
-                crate::cli::MAX_PROCESS_AGENTS
-            ));
-        }
         let m = n.min(limit);
         if m < n {
             notes.push(format!(
