@@ -308,7 +308,7 @@ def iox_config(run: str) -> Any:
     cfg.global_cfg.node.cleanup_dead_nodes_on_creation = False
     cfg.global_cfg.node.cleanup_dead_nodes_on_destruction = False
     cfg.global_cfg.service.cleanup_dead_nodes_on_open = False
-    cfg.defaults.publish_subscribe.subscriber_expired_connection_buffer = 128 + 8
+    cfg.defaults.publish_subscribe.subscriber_expired_connection_buffer = 8  # EXPIRED_CONNECTIONS
     return cfg
 
 

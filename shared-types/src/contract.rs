@@ -176,12 +176,19 @@ impl AgentEvent {
     }
 }
 
-/// The iceoryx2 configuration of a run: its own prefix and root path, limits raised for
-/// `max_agents` agents, and dead-node cleanup left to the server: a node scan per agent
-/// start and exit, or per service open (which reads and parses the details file of every
-/// node attached to the service, N of them for the shared `cmd_ready` event), is O(N^2)
-/// over a run.
-pub fn iox_config(run: &RunId, max_agents: usize) -> Result<Config, String> {
+/// Connections to publishers that went away which a subscriber keeps readable. No
+/// subscriber of the contract has more than three publishers (a command service with a
+/// restarted agent; the control publisher the server lets go and takes again); iceoryx2
+/// allocates this many connection slots in every subscriber, so a value sized for the run
+/// (as it once was) cost the server O(N) memory per robot and O(N^2) page faults per start.
+pub const EXPIRED_CONNECTIONS: usize = 8;
+
+/// The iceoryx2 configuration of a run: its own prefix and root path, and dead-node cleanup
+/// left to the server: a node scan per agent start and exit, or per service open (which
+/// reads and parses the details file of every node attached to the service, N of them for
+/// the shared `cmd_ready` event), is O(N^2) over a run. No limit in it depends on the run's
+/// size (`_max_agents` is kept for the callers; the services carry their own limits).
+pub fn iox_config(run: &RunId, _max_agents: usize) -> Result<Config, String> {
     let mut cfg = Config::default();
     cfg.global.prefix =
         FileName::new(run.prefix().as_bytes()).map_err(|e| format!("iceoryx2 prefix: {e:?}"))?;
@@ -194,7 +201,7 @@ pub fn iox_config(run: &RunId, max_agents: usize) -> Result<Config, String> {
     cfg.global.service.cleanup_dead_nodes_on_open = false;
     cfg.defaults
         .publish_subscribe
-        .subscriber_expired_connection_buffer = max_agents.max(128) + 8;
+        .subscriber_expired_connection_buffer = EXPIRED_CONNECTIONS;
     Ok(cfg)
 }
 
@@ -572,13 +579,15 @@ mod tests {
     #[test]
     fn config_isolates_the_run() {
         let run = RunId::parse("t-cfg").unwrap();
-        let cfg = iox_config(&run, 300).unwrap();
-        assert!(
+        let cfg = iox_config(&run, 1024).unwrap();
+        // Small whatever the run's size: every subscriber allocates this many slots.
+        assert_eq!(
             cfg.defaults
                 .publish_subscribe
-                .subscriber_expired_connection_buffer
-                >= 300
+                .subscriber_expired_connection_buffer,
+            EXPIRED_CONNECTIONS
         );
+        assert!(!cfg.global.service.cleanup_dead_nodes_on_open);
         assert_eq!(sense(&run, 3).as_str(), "rdv/t-cfg/agent/3/sense");
     }
 }
