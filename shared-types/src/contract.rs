@@ -176,10 +176,19 @@ impl AgentEvent {
     }
 }
 
-/// The iceoryx2 configuration of a run: its own prefix and root path, limits raised for
-/// `max_agents` agents, and dead-node cleanup left to the server (a node scan per agent
-/// start and exit is O(N^2) over a run).
-pub fn iox_config(run: &RunId, max_agents: usize) -> Result<Config, String> {
+/// Connections to publishers that went away which a subscriber keeps readable. No
+/// subscriber of the contract has more than three publishers (a command service with a
+/// restarted agent; the control publisher the server lets go and takes again); iceoryx2
+/// allocates this many connection slots in every subscriber, so a value sized for the run
+/// (as it once was) cost the server O(N) memory per robot and O(N^2) page faults per start.
+pub const EXPIRED_CONNECTIONS: usize = 8;
+
+/// The iceoryx2 configuration of a run: its own prefix and root path, and dead-node cleanup
+/// left to the server: a node scan per agent start and exit, or per service open (which
+/// reads and parses the details file of every node attached to the service, N of them for
+/// the shared `cmd_ready` event), is O(N^2) over a run. No limit in it depends on the run's
+/// size (`_max_agents` is kept for the callers; the services carry their own limits).
+pub fn iox_config(run: &RunId, _max_agents: usize) -> Result<Config, String> {
     let mut cfg = Config::default();
     cfg.global.prefix =
         FileName::new(run.prefix().as_bytes()).map_err(|e| format!("iceoryx2 prefix: {e:?}"))?;
@@ -189,9 +198,10 @@ pub fn iox_config(run: &RunId, max_agents: usize) -> Result<Config, String> {
     );
     cfg.global.node.cleanup_dead_nodes_on_creation = false;
     cfg.global.node.cleanup_dead_nodes_on_destruction = false;
+    cfg.global.service.cleanup_dead_nodes_on_open = false;
     cfg.defaults
         .publish_subscribe
-        .subscriber_expired_connection_buffer = max_agents.max(128) + 8;
+        .subscriber_expired_connection_buffer = EXPIRED_CONNECTIONS;
     Ok(cfg)
 }
 
@@ -382,11 +392,20 @@ fn port<T, E: std::fmt::Debug>(what: &str, r: Result<T, E>) -> Result<T, Contrac
 }
 
 /// The server's ports for one robot.
+///
+/// The control publisher is held only while the agent may need a control message: from its
+/// start until it has joined, and again at the stop. Releasing it in between frees five of
+/// the server's open files per robot (the service's static config and dynamic segment, the
+/// port tag, the publisher's data segment and its connection), which is what lets 1,024
+/// agents fit under an open-file limit of 20,000. The service itself lives on while the
+/// agent holds it.
 pub struct ServerPorts {
+    pub robot: u32,
     pub sense: Publisher<Ipc, Sensing, ()>,
-    pub control: Publisher<Ipc, Control, ()>,
     pub wake: Notifier<Ipc>,
     pub commands: Subscriber<Ipc, Command, ()>,
+    control: Option<Publisher<Ipc, Control, ()>>,
+    agents: usize,
 }
 
 impl ServerPorts {
@@ -403,19 +422,68 @@ impl ServerPorts {
         let control = control_service(node, run, robot, side)?;
         let cmd = command_service(node, run, robot, side)?;
         Ok(Self {
+            robot,
             sense: port("sense publisher", sense.publisher_builder().create())?,
-            control: port("control publisher", control.publisher_builder().create())?,
+            control: Some(port(
+                "control publisher",
+                control.publisher_builder().create(),
+            )?),
             wake: port("wake-up notifier", wake.notifier_builder().create())?,
             commands: port(
                 "command subscriber",
                 cmd.subscriber_builder().buffer_size(4).create(),
             )?,
+            agents,
         })
     }
 
-    /// Sends a control message and rings the agent.
-    pub fn send_control(&self, c: Control) -> Result<(), String> {
-        self.control
+    /// Lets go of the control publisher (the agent has read its configuration).
+    pub fn release_control(&mut self) {
+        self.control = None;
+    }
+
+    /// Whether the control publisher is held now.
+    pub fn holds_control(&self) -> bool {
+        self.control.is_some()
+    }
+
+    /// The control publisher, taken again if it was released: the service is opened while
+    /// the agent holds it, created anew if it is gone (its agent died and was cleaned up).
+    pub fn acquire_control(
+        &mut self,
+        node: &Node<Ipc>,
+        run: &RunId,
+    ) -> Result<&Publisher<Ipc, Control, ()>, ContractError> {
+        if self.control.is_none() {
+            let service = match control_service(node, run, self.robot, Side::Open) {
+                Ok(s) => s,
+                Err(_) => control_service(
+                    node,
+                    run,
+                    self.robot,
+                    Side::Create {
+                        agents: self.agents,
+                    },
+                )?,
+            };
+            self.control = Some(port(
+                "control publisher",
+                service.publisher_builder().create(),
+            )?);
+        }
+        Ok(self.control.as_ref().expect("acquired above"))
+    }
+
+    /// Sends a control message and rings the agent, taking the control publisher again if
+    /// it was released (it is then held until [`Self::release_control`]).
+    pub fn send_control(
+        &mut self,
+        node: &Node<Ipc>,
+        run: &RunId,
+        c: Control,
+    ) -> Result<(), String> {
+        self.acquire_control(node, run)
+            .map_err(|e| e.to_string())?
             .send_copy(c)
             .map_err(|e| format!("control: {e:?}"))?;
         self.wake
@@ -511,13 +579,15 @@ mod tests {
     #[test]
     fn config_isolates_the_run() {
         let run = RunId::parse("t-cfg").unwrap();
-        let cfg = iox_config(&run, 300).unwrap();
-        assert!(
+        let cfg = iox_config(&run, 1024).unwrap();
+        // Small whatever the run's size: every subscriber allocates this many slots.
+        assert_eq!(
             cfg.defaults
                 .publish_subscribe
-                .subscriber_expired_connection_buffer
-                >= 300
+                .subscriber_expired_connection_buffer,
+            EXPIRED_CONNECTIONS
         );
+        assert!(!cfg.global.service.cleanup_dead_nodes_on_open);
         assert_eq!(sense(&run, 3).as_str(), "rdv/t-cfg/agent/3/sense");
     }
 }
