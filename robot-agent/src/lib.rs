@@ -9,6 +9,8 @@
 mod controller;
 mod follow_wall;
 mod go_to_goal;
+#[cfg(feature = "process")]
+pub mod link;
 mod modified_nsb;
 mod nsb;
 mod orca;
@@ -17,6 +19,8 @@ mod robust_nsb;
 pub mod runtime;
 mod tasks;
 mod vector;
+#[cfg(feature = "zenoh")]
+pub mod zenoh_link;
 
 pub use controller::{Agent, ControllerState, Decision, decide};
 pub use follow_wall::{FollowWall, Turn};

@@ -1,7 +1,7 @@
 //! `robot-agent`: one robot's controller as its own process.
 
 use clap::Parser;
-use robot_agent::runtime::{AgentExit, Brain, run_agent};
+use robot_agent::runtime::{AgentError, AgentExit, Brain, run_agent};
 use shared_types::sched::{self, RtRequest};
 use shared_types::services::RunId;
 use std::process::ExitCode;
@@ -37,6 +37,11 @@ struct Args {
     /// Run the agent in SCHED_FIFO at this priority (1-99); a refusal is a warning.
     #[arg(long)]
     rt_priority: Option<u8>,
+    /// Join over Zenoh from any host: the server's endpoint, tcp/HOST:PORT (its `world-server
+    /// run --transport zenoh --listen`). Without it the agent joins over iceoryx2 on this host.
+    /// Needs a build with the cargo feature `zenoh`.
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    connect: Option<String>,
     /// Benchmarks only: answer every sensing at once with a zero command, no controller.
     #[arg(long, hide = true)]
     echo: bool,
@@ -73,7 +78,11 @@ fn main() -> ExitCode {
     } else {
         Brain::Controller
     };
-    match run_agent(&run, args.id, timeout, &stop, brain) {
+    let exit = match &args.connect {
+        None => run_agent(&run, args.id, timeout, &stop, brain),
+        Some(endpoint) => connect(endpoint, &run, args.id, timeout, stop, brain),
+    };
+    match exit {
         Ok(AgentExit::Stopped) | Ok(AgentExit::Interrupted) => ExitCode::SUCCESS,
         Ok(AgentExit::ServerGone) => {
             eprintln!(
@@ -86,5 +95,29 @@ fn main() -> ExitCode {
             eprintln!("robot-agent {}: {e}", args.id);
             ExitCode::from(e.exit_code() as u8)
         }
+    }
+}
+
+/// The agent over Zenoh, when this build has it.
+fn connect(
+    endpoint: &str,
+    run: &RunId,
+    id: u32,
+    timeout: Duration,
+    stop: Arc<AtomicBool>,
+    brain: Brain,
+) -> Result<AgentExit, AgentError> {
+    #[cfg(feature = "zenoh")]
+    {
+        robot_agent::zenoh_link::run_agent_zenoh(endpoint, run, id, timeout, stop, brain)
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (endpoint, run, id, timeout, stop, brain);
+        Err(AgentError::NoSuchRun(
+            "--connect: this build has no Zenoh; rebuild with --features zenoh \
+             (cargo build --release --features robot-agent/zenoh)"
+                .into(),
+        ))
     }
 }

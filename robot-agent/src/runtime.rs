@@ -1,5 +1,6 @@
 //! An agent as its own process: receives its configuration and, every tick, its own sensing
-//! over iceoryx2; answers each sensing with one command.
+//! over iceoryx2; answers each sensing with one command (the loop is [`link::drive`], shared
+//! with the Zenoh transport).
 //!
 //! The agent opens only its own robot's services ([`AgentPorts`], declared with the server's
 //! side in [`shared_types::contract`]), so it cannot see any other robot's data. Joining is
@@ -9,16 +10,13 @@
 //! process is gone, or on a signal sent to it alone (the server starts it in a process group
 //! of its own, so a terminal's Ctrl-C reaches only the server).
 
-use crate::Agent;
+use crate::link::{self, AgentTransport, Next};
 use iceoryx2::port::listener::ListenerWaitError;
 use shared_types::contract::{self, AgentEventKind, AgentPorts, ContractError, ControlKind, Wake};
 use shared_types::services::{self, RunId};
 use shared_types::{AgentConfig, Command, Sensing};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-/// How often a waiting agent checks that its server still lives.
-const LIVENESS_POLL: Duration = Duration::from_millis(100);
 
 /// How often a joining agent says `Attached` again and checks its server. Joining is
 /// event-driven (the configuration wakes the agent at once); this poll is only a fallback,
@@ -78,11 +76,21 @@ struct Woken {
     control: bool,
 }
 
-/// One agent process's ports and the checks it needs while waiting.
+impl Woken {
+    /// Look at everything (at the start, and after a quiet wait: covers a lost wake-up).
+    const ALL: Woken = Woken {
+        sensing: true,
+        control: true,
+    };
+}
+
+/// One agent process's iceoryx2 ports and the checks it needs while waiting.
 struct Link<'a> {
     ports: AgentPorts,
     run: &'a RunId,
     stop: &'a AtomicBool,
+    /// What the last wait announced and is not handled yet.
+    woken: Woken,
 }
 
 impl Link<'_> {
@@ -149,6 +157,77 @@ impl Link<'_> {
     }
 }
 
+impl AgentTransport for Link<'_> {
+    /// Says `Attached` and waits for the configuration, saying it again on every quiet poll
+    /// in case the event was lost (a full socket while the server was busy starting other
+    /// agents; such a failed notification is not an error here).
+    fn configuration(
+        &mut self,
+        timeout: Duration,
+    ) -> Result<Result<AgentConfig, AgentExit>, AgentError> {
+        let deadline = Instant::now() + timeout;
+        let mut quiet = true;
+        loop {
+            if quiet {
+                let _ = self.ports.tell(AgentEventKind::Attached);
+            }
+            match self.control()? {
+                Ok(Some(c)) => return Ok(Ok(c)),
+                Ok(None) => {}
+                Err(exit) => return Ok(Err(exit)),
+            }
+            quiet = self.wait(JOIN_POLL)?.is_none();
+            if quiet {
+                if let Some(exit) = self.quiet_exit() {
+                    return Ok(Err(exit));
+                }
+                if Instant::now() > deadline {
+                    return Err(failed(format!(
+                        "no configuration from the server within {timeout:?}"
+                    )));
+                }
+            }
+        }
+    }
+
+    fn joined(&mut self) -> Result<(), AgentError> {
+        self.ports.tell(AgentEventKind::Joined).map_err(failed)
+    }
+
+    /// Per tick one wake-up, one sensing; the control service is read only when announced.
+    fn next_sensing(&mut self, timeout: Duration) -> Result<Next, AgentError> {
+        loop {
+            let w = std::mem::take(&mut self.woken);
+            if w.control
+                && let Err(exit) = self.control()?
+            {
+                return Ok(Next::Exit(exit));
+            }
+            if w.sensing
+                && let Some(s) = self.latest_sensing()?
+            {
+                return Ok(Next::Sensing(s));
+            }
+            match self.wait(timeout)? {
+                Some(w) => self.woken = w,
+                None => {
+                    self.woken = Woken::ALL;
+                    return Ok(Next::Quiet);
+                }
+            }
+        }
+    }
+
+    fn send_command(&mut self, c: Command) -> Result<(), AgentError> {
+        self.ports.send_command(c).map_err(failed)
+    }
+
+    /// A file read: only after a quiet wait.
+    fn server_alive(&mut self) -> bool {
+        services::live_server_pid(self.run).is_some()
+    }
+}
+
 /// Runs robot `id` of run `run` until the server stops it, goes away, or `stop` is set.
 /// `join_timeout` bounds the wait for the configuration (the server passes its own, which
 /// grows with the number of agents).
@@ -184,88 +263,12 @@ pub fn run_agent(
             Err(e @ ContractError::Create { .. }) => return Err(failed(e.to_string())),
         }
     };
-    let link = Link { ports, run, stop };
-    let config = match join(&link, join_timeout)? {
-        Ok(c) => c,
-        Err(exit) => return Ok(exit),
+    let mut link = Link {
+        ports,
+        run,
+        stop,
+        woken: Woken::ALL,
     };
-    if config.robot_id != id {
-        return Err(failed(format!(
-            "configuration for robot {} sent to robot {id}",
-            config.robot_id
-        )));
-    }
-    link.ports.tell(AgentEventKind::Joined).map_err(failed)?;
-    serve(&link, Agent::new(config), brain)
+    link::drive(&mut link, id, join_timeout, stop, brain)
     // The ports, then the node, are dropped here: the agent's iceoryx2 files go with them.
-}
-
-/// Says `Attached` and waits for the configuration, saying it again on every quiet poll in
-/// case the event was lost (a full socket while the server was busy starting other agents;
-/// such a failed notification is not an error here).
-fn join(link: &Link<'_>, timeout: Duration) -> Result<Result<AgentConfig, AgentExit>, AgentError> {
-    let deadline = Instant::now() + timeout;
-    let mut quiet = true;
-    loop {
-        if quiet {
-            let _ = link.ports.tell(AgentEventKind::Attached);
-        }
-        match link.control()? {
-            Ok(Some(c)) => return Ok(Ok(c)),
-            Ok(None) => {}
-            Err(exit) => return Ok(Err(exit)),
-        }
-        quiet = link.wait(JOIN_POLL)?.is_none();
-        if quiet {
-            if let Some(exit) = link.quiet_exit() {
-                return Ok(Err(exit));
-            }
-            if Instant::now() > deadline {
-                return Err(failed(format!(
-                    "no configuration from the server within {timeout:?}"
-                )));
-            }
-        }
-    }
-}
-
-/// Per tick: one wake-up, one sensing, one command, one event. The server's liveness (a
-/// file read) and the stop flag are checked only when a wait times out.
-fn serve(link: &Link<'_>, mut agent: Agent, brain: Brain) -> Result<AgentExit, AgentError> {
-    let id = link.ports.robot;
-    let mut woken = Woken {
-        sensing: true,
-        control: true,
-    };
-    loop {
-        if woken.control
-            && let Err(exit) = link.control()?
-        {
-            return Ok(exit);
-        }
-        if woken.sensing
-            && let Some(s) = link.latest_sensing()?
-        {
-            let c = match brain {
-                Brain::Echo => Command {
-                    robot_id: id,
-                    tick: s.tick,
-                    ..Command::default()
-                },
-                Brain::Controller => agent.step(&s),
-            };
-            link.ports.send_command(c).map_err(failed)?;
-        }
-        woken = match link.wait(LIVENESS_POLL)? {
-            Some(w) => w,
-            None => match link.quiet_exit() {
-                Some(exit) => return Ok(exit),
-                // Nothing announced, but look anyway (cheap; covers a lost wake-up).
-                None => Woken {
-                    sensing: true,
-                    control: true,
-                },
-            },
-        };
-    }
 }

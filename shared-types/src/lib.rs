@@ -16,6 +16,7 @@ mod point;
 pub mod sched;
 mod sensing;
 pub mod services;
+pub mod wire;
 
 pub use command::Command;
 pub use config::{AgentConfig, Circulation, ControllerKind, ControllerParams};

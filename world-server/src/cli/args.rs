@@ -5,7 +5,7 @@
 
 use super::SweepRequest;
 use crate::lab::families::Family;
-use crate::run::{AgentsMode, Timing};
+use crate::run::{AgentsMode, Timing, Transport};
 use crate::scenario::Overrides;
 use crate::sim::settling::StopWhen;
 use clap::{Parser, Subcommand};
@@ -127,9 +127,18 @@ pub struct RunArgs {
     /// Lock the server's memory (mlockall), so the tick loop never waits for a page fault.
     #[arg(long)]
     pub mlockall: bool,
-    /// Where agents run: one robot-agent process per robot, or inside the server.
+    /// Where agents run: one robot-agent process per robot, or inside the server; with
+    /// `--transport zenoh` also `external` (started elsewhere with `robot-agent --connect`).
     #[arg(long, value_enum, default_value = "process")]
     pub agents: AgentsMode,
+    /// What carries the agents' messages: iceoryx2 shared memory on this host, or Zenoh
+    /// over TCP (agents on any host; a build with the cargo feature `zenoh`).
+    #[arg(long, value_enum, default_value = "iceoryx2")]
+    pub transport: Transport,
+    /// Zenoh: the endpoint to listen on, tcp/HOST:PORT [default: a free port on
+    /// 127.0.0.1 for spawned agents; required with --agents external].
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    pub listen: Option<String>,
     /// lockstep: every tick waits for every agent (deterministic); realtime: ticks follow the
     /// wall clock at 1/dt.
     #[arg(long, value_enum, default_value = "lockstep")]

@@ -5,9 +5,9 @@
 use super::CliError;
 use super::args::{ProcessArgs, RunArgs};
 use crate::run::run_dir;
-use crate::run::{Agents, AgentsMode, RecordRequest, RunPlan};
+use crate::run::{Agents, AgentsMode, RecordRequest, RunPlan, Transport};
 use crate::scenario::Scenario;
-use crate::transport::{ProcessOptions, default_join_timeout};
+use crate::transport::{ProcessOptions, ZenohOptions, default_join_timeout, zenoh};
 use recorder::RecordOptions;
 use shared_types::sched::RtRequest;
 use shared_types::services::{self, RunId};
@@ -49,14 +49,7 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
         check_writable(p)?;
     }
     let record = record(args, &scenario)?;
-    let agents = match args.agents {
-        AgentsMode::Process => Agents::Process(process_plan(
-            &args.process,
-            scenario.robot_count(),
-            args.quiet,
-        )?),
-        AgentsMode::InProcess => Agents::InProcess,
-    };
+    let agents = agents(args, scenario.robot_count())?;
     Ok(RunPlan {
         scenario,
         agents,
@@ -107,7 +100,7 @@ fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, 
         })?;
     }
     let recorder_bin = super::sibling("recorder").unwrap_or_else(|| PathBuf::from("recorder"));
-    if args.agents == AgentsMode::Process && !recorder_bin.is_file() {
+    if args.agents != AgentsMode::InProcess && !recorder_bin.is_file() {
         return Err(CliError::Failed(format!(
             "recorder executable {} not found; build it (cargo build -p recorder) or pass --no-record",
             recorder_bin.display()
@@ -121,6 +114,71 @@ fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, 
             existing,
             ..RecordOptions::default()
         },
+    }))
+}
+
+/// Where the agents run and what carries their messages.
+fn agents(args: &RunArgs, n: usize) -> Result<Agents, CliError> {
+    let bad = |m: &str| Err(CliError::BadInput(m.into()));
+    match (args.transport, args.agents) {
+        (Transport::Zenoh, AgentsMode::InProcess) => {
+            bad("--transport zenoh carries agent processes; it cannot go with --agents in-process")
+        }
+        (Transport::Iceoryx2, AgentsMode::External) => {
+            bad("--agents external needs --transport zenoh (iceoryx2 agents share this host)")
+        }
+        (Transport::Iceoryx2, _) if args.listen.is_some() => {
+            bad("--listen needs --transport zenoh")
+        }
+        (Transport::Iceoryx2, AgentsMode::Process) => {
+            Ok(Agents::Process(process_plan(&args.process, n, args.quiet)?))
+        }
+        (Transport::Iceoryx2, AgentsMode::InProcess) => Ok(Agents::InProcess),
+        (Transport::Zenoh, mode) => zenoh_plan(args, n, mode == AgentsMode::External),
+    }
+}
+
+/// `--transport zenoh`: spawned agents connect to the listen endpoint on this host;
+/// external ones are waited for on `--listen`.
+fn zenoh_plan(args: &RunArgs, n: usize, external: bool) -> Result<Agents, CliError> {
+    if !zenoh::AVAILABLE {
+        return Err(CliError::BadInput(zenoh::MISSING.into()));
+    }
+    let listen = match (&args.listen, external) {
+        (Some(l), _) => l.clone(),
+        (None, true) => {
+            return Err(CliError::BadInput(
+                "--agents external needs --listen tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)".into(),
+            ));
+        }
+        (None, false) => zenoh::free_loopback_endpoint().map_err(CliError::Failed)?,
+    };
+    zenoh::check_endpoint("--listen", &listen).map_err(CliError::BadInput)?;
+    let process = if external {
+        let mut p = ProcessOptions::new(
+            run_id(args.process.run_id.as_deref())?,
+            "robot-agent".into(),
+            n,
+        );
+        p.tick_timeout = Duration::from_millis(args.process.tick_timeout_ms);
+        if let Some(s) = args.process.join_timeout_s {
+            p.join_timeout = Duration::from_secs_f64(s);
+        }
+        if !args.quiet {
+            eprintln!(
+                "run {}: waiting for {n} agents on {listen}: robot-agent --connect tcp/<this host>:<port> --run {} --id K",
+                p.run, p.run
+            );
+        }
+        p
+    } else {
+        process_plan(&args.process, n, args.quiet)?
+    };
+    Ok(Agents::Zenoh(ZenohOptions {
+        process,
+        connect: zenoh::local_connect(&listen),
+        listen,
+        external,
     }))
 }
 

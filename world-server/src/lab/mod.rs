@@ -6,5 +6,6 @@ pub mod families;
 pub mod family_bench;
 pub(crate) mod maps;
 pub(crate) mod perf;
+pub(crate) mod perf_zenoh;
 pub(crate) mod pool;
 pub(crate) mod sweep;

@@ -111,6 +111,8 @@ pub struct BenchReport {
     pub realtime: Option<RealtimeRow>,
     pub inprocess: Vec<ThroughputRow>,
     pub recorder: Option<RecorderRow>,
+    /// Lockstep over Zenoh against iceoryx2 (`perf_zenoh`).
+    pub zenoh: Vec<super::perf_zenoh::ZenohRow>,
 }
 
 /// A swarm of `n` robots spread over a world sized for them, one obstacle in the middle.
@@ -271,6 +273,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
             floor_us: f,
         });
     }
+    let zenoh = super::perf_zenoh::rows(spec, &say)?;
     say(format!(
         "realtime, {} agents, {} s",
         spec.realtime_agents, spec.realtime_seconds
@@ -312,6 +315,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         realtime,
         inprocess,
         recorder,
+        zenoh,
     })
 }
 
@@ -341,6 +345,7 @@ pub fn table(r: &BenchReport) -> String {
             }
         );
     }
+    s.push_str(&super::perf_zenoh::table(&r.zenoh));
     if let Some(rt) = &r.realtime {
         let _ = writeln!(
             s,

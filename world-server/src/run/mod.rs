@@ -26,7 +26,7 @@ use std::time::Duration;
 use summary::RunSummary;
 
 pub use observe::{Observer, ProgressSink, Silent, Wall};
-pub use plan::{Agents, AgentsMode, RecordRequest, RunPlan, Timing};
+pub use plan::{Agents, AgentsMode, RecordRequest, RunPlan, Timing, Transport};
 
 /// A run that could not be carried out (exit code 1); bad input is refused before a run.
 #[derive(Debug, thiserror::Error)]
@@ -50,6 +50,9 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
     let mut m = BTreeMap::new();
     m.insert("agents".into(), plan.agents_mode().name().into());
     m.insert("mode".into(), plan.timing.name().into());
+    if plan.transport() != Transport::Iceoryx2 {
+        m.insert("transport".into(), plan.transport().name().into());
+    }
     if let Some(run) = plan.run_id() {
         m.insert("run_id".into(), run.to_string());
     }
@@ -68,6 +71,9 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
 
 /// Carries out `plan`, recording it if asked.
 pub fn run(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary, RunError> {
+    if let Some(z) = plan.zenoh_options() {
+        return run_zenoh(plan, z, progress);
+    }
     match plan.process_options() {
         None => run_in_process(plan, progress),
         Some(p) => run_processes(plan, p, progress),
@@ -111,6 +117,39 @@ fn run_processes(
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));
     Ok(summary)
+}
+
+/// Agents over Zenoh; the recorder, on the server's host, still reads frames over iceoryx2.
+fn run_zenoh(
+    plan: &RunPlan,
+    z: crate::transport::ZenohOptions,
+    progress: &mut dyn ProgressSink,
+) -> Result<RunSummary, RunError> {
+    #[cfg(feature = "zenoh")]
+    {
+        let run = z.process.run.clone();
+        let _dir = RunDir::create(&run).map_err(RunError::RunDir)?;
+        let record = plan.record.as_ref();
+        let spawn = record.map(|r| (r.path.as_path(), r.recorder_bin.as_path()));
+        let options = record.map_or_else(RecordOptions::default, |r| r.options);
+        let info = world_info(&plan.scenario, settings(plan));
+        let mut rec = ProcessRecording::start(&run, &info, spawn, options, z.process.join_timeout)
+            .map_err(RunError::Recorder)?;
+        let configs = plan.scenario.agent_configs();
+        let mut link =
+            crate::transport::ZenohAgents::start(&configs, z).map_err(RunError::Agents)?;
+        let mut summary = run_with_link(plan, &mut link, Some(&mut rec), progress)?;
+        drop(link);
+        summary.recorder = rec.finish(Duration::from_secs(30));
+        Ok(summary)
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (plan, z, progress);
+        Err(RunError::Agents(LinkError(
+            crate::transport::zenoh::MISSING.into(),
+        )))
+    }
 }
 
 /// Runs `scenario` through any agent link: the tick pipeline, its observers and pacing.

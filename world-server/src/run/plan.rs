@@ -4,7 +4,7 @@
 
 use crate::scenario::Scenario;
 use crate::sim::settling::StopWhen;
-use crate::transport::ProcessOptions;
+use crate::transport::{ProcessOptions, ZenohOptions};
 use recorder::RecordOptions;
 use serde::Serialize;
 use shared_types::services::RunId;
@@ -20,6 +20,19 @@ pub enum AgentsMode {
     Process,
     /// The agents' library called inside the server.
     InProcess,
+    /// Zenoh only: agents started elsewhere (`robot-agent --connect`), waited for.
+    External,
+}
+
+/// What carries the messages between the server and agent processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// Shared memory on this host (the default).
+    #[default]
+    Iceoryx2,
+    /// Zenoh over TCP: agents on this or other hosts (cargo feature `zenoh`).
+    Zenoh,
 }
 
 /// How ticks are paced (the summary's `mode`).
@@ -35,6 +48,11 @@ pub enum Timing {
 crate::run::summary::named_enum!(AgentsMode {
     Process => "process",
     InProcess => "in-process",
+    External => "external",
+});
+crate::run::summary::named_enum!(Transport {
+    Iceoryx2 => "iceoryx2",
+    Zenoh => "zenoh",
 });
 crate::run::summary::named_enum!(Timing {
     Lockstep => "lockstep",
@@ -47,6 +65,9 @@ pub enum Agents {
     /// How to start the agent processes; its `lockstep` is set from the plan's timing by
     /// [`RunPlan::process_options`].
     Process(ProcessOptions),
+    /// Agent processes over Zenoh, spawned here or external; its `process.lockstep` is set
+    /// from the plan's timing too.
+    Zenoh(ZenohOptions),
 }
 
 /// Where and how to record.
@@ -97,9 +118,18 @@ impl RunPlan {
     }
 
     pub fn agents_mode(&self) -> AgentsMode {
-        match self.agents {
+        match &self.agents {
             Agents::InProcess => AgentsMode::InProcess,
             Agents::Process(_) => AgentsMode::Process,
+            Agents::Zenoh(z) if z.external => AgentsMode::External,
+            Agents::Zenoh(_) => AgentsMode::Process,
+        }
+    }
+
+    pub fn transport(&self) -> Transport {
+        match self.agents {
+            Agents::Zenoh(_) => Transport::Zenoh,
+            _ => Transport::Iceoryx2,
         }
     }
 
@@ -110,7 +140,19 @@ impl RunPlan {
                 lockstep: self.lockstep(),
                 ..p.clone()
             }),
-            Agents::InProcess => None,
+            Agents::InProcess | Agents::Zenoh(_) => None,
+        }
+    }
+
+    /// The Zenoh transport's options for this plan, lockstep from the timing.
+    pub fn zenoh_options(&self) -> Option<ZenohOptions> {
+        match &self.agents {
+            Agents::Zenoh(z) => {
+                let mut z = z.clone();
+                z.process.lockstep = self.lockstep();
+                Some(z)
+            }
+            _ => None,
         }
     }
 
@@ -118,6 +160,7 @@ impl RunPlan {
     pub fn run_id(&self) -> Option<&RunId> {
         match &self.agents {
             Agents::Process(p) => Some(&p.run),
+            Agents::Zenoh(z) => Some(&z.process.run),
             Agents::InProcess => None,
         }
     }

@@ -9,7 +9,11 @@ use shared_types::{Command, Sensing};
 
 mod in_process;
 mod process;
+pub mod zenoh;
 
+#[cfg(feature = "zenoh")]
+pub use self::zenoh::ZenohAgents;
+pub use self::zenoh::ZenohOptions;
 pub use in_process::InProcess;
 pub use process::{ProcessAgents, ProcessOptions, default_join_timeout, process_agent_limit};
 

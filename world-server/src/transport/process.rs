@@ -129,7 +129,7 @@ const STDERR_THREAD_STACK: usize = 64 * 1024;
 /// Copies agent `robot`'s stderr to the server's, whole line by whole line, each prefixed
 /// with `[robot K] `, so the lines of many agents never interleave mid-line. The thread
 /// ends when the agent closes its stderr (it exits).
-fn forward_stderr(robot: usize, pipe: std::process::ChildStderr) {
+pub(super) fn forward_stderr(robot: usize, pipe: std::process::ChildStderr) {
     let run = move || {
         use std::io::{BufRead, Write};
         let mut reader = std::io::BufReader::new(pipe);
@@ -156,7 +156,7 @@ fn forward_stderr(robot: usize, pipe: std::process::ChildStderr) {
 }
 
 /// How long stopped agents may take, all together, to exit before they are killed.
-fn stop_grace(agents: usize) -> Duration {
+pub(super) fn stop_grace(agents: usize) -> Duration {
     Duration::from_secs(1) + Duration::from_millis(2) * agents as u32
 }
 

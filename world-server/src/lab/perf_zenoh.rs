@@ -1,0 +1,119 @@
+//! `world-server bench`: lockstep tick time over Zenoh (agents spawned on loopback), next to
+//! the same run over iceoryx2 measured in the same invocation. Without the cargo feature
+//! `zenoh` the rows are left out and the table says so.
+
+use super::perf::{BenchSpec, swarm};
+use crate::run::summary::Latency;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// One size, both transports.
+#[derive(Debug, Clone, Serialize)]
+pub struct ZenohRow {
+    pub agents: usize,
+    pub zenoh_us: Latency,
+    pub iceoryx2_us: Latency,
+    /// zenoh p50 / iceoryx2 p50, and the same for p99.
+    pub ratio_p50: f64,
+    pub ratio_p99: f64,
+}
+
+/// The sizes measured: 16 and 64 agents when the spec has them, else its largest (quick).
+fn sizes(spec: &BenchSpec) -> Vec<usize> {
+    let wanted: Vec<usize> = spec
+        .agents
+        .iter()
+        .copied()
+        .filter(|n| [16, 64].contains(n))
+        .collect();
+    if wanted.is_empty() {
+        spec.agents.iter().copied().max().into_iter().collect()
+    } else {
+        wanted
+    }
+}
+
+/// The rows, or none in a build without Zenoh.
+pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<Vec<ZenohRow>, String> {
+    if !crate::transport::zenoh::AVAILABLE {
+        return Ok(Vec::new());
+    }
+    let mut rows = Vec::new();
+    for n in sizes(spec) {
+        let seconds = spec.lockstep_ticks as f64 * 0.01;
+        say(format!("lockstep over zenoh, {n} agents: iceoryx2"));
+        let iox = measure(spec, n, seconds, false)?;
+        say(format!("lockstep over zenoh, {n} agents: zenoh"));
+        let zen = measure(spec, n, seconds, true)?;
+        rows.push(ZenohRow {
+            agents: n,
+            ratio_p50: zen.p50 / iox.p50.max(1e-9),
+            ratio_p99: zen.p99 / iox.p99.max(1e-9),
+            zenoh_us: zen,
+            iceoryx2_us: iox,
+        });
+    }
+    Ok(rows)
+}
+
+/// The tick latency of a lockstep process run of `n` agents, over Zenoh or iceoryx2.
+fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Latency, String> {
+    use crate::run::{Agents, RunPlan, Silent, run};
+    use crate::transport::{ProcessOptions, ZenohOptions, zenoh as z};
+    use shared_types::services::RunId;
+    use std::time::Duration;
+    let mut p = ProcessOptions::new(RunId::fresh(), spec.agent_bin.clone(), n);
+    p.tick_timeout = Duration::from_secs(5);
+    p.join_timeout = Duration::from_secs(30) + Duration::from_millis(100) * n as u32;
+    let agents = if zenoh {
+        let listen = z::free_loopback_endpoint()?;
+        Agents::Zenoh(ZenohOptions {
+            process: p,
+            connect: listen.clone(),
+            listen,
+            external: false,
+        })
+    } else {
+        Agents::Process(p)
+    };
+    let plan = RunPlan {
+        agents,
+        ..RunPlan::in_process(swarm(n, seconds, 1)?)
+    };
+    let s = run(&plan, &mut Silent).map_err(|e| e.to_string())?;
+    if s.missed_commands > 0 {
+        return Err(format!(
+            "bench over {}: {} missed commands",
+            if zenoh { "zenoh" } else { "iceoryx2" },
+            s.missed_commands
+        ));
+    }
+    Ok(s.tick_latency_us)
+}
+
+/// The table's Zenoh section.
+pub fn table(rows: &[ZenohRow]) -> String {
+    let mut s = String::new();
+    if !crate::transport::zenoh::AVAILABLE {
+        s.push_str("\nlockstep over zenoh: not measured (this build has no Zenoh; rebuild with --features world-server/zenoh)\n");
+        return s;
+    }
+    let _ = writeln!(
+        s,
+        "\n| lockstep, agents over zenoh (loopback TCP) | zenoh p50 / p99 | iceoryx2 p50 / p99 | ratio p50 / p99 |\n|---|---|---|---|"
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {:.0} / {:.0} us | {:.0} / {:.0} us | {:.2} / {:.2} |",
+            r.agents,
+            r.zenoh_us.p50,
+            r.zenoh_us.p99,
+            r.iceoryx2_us.p50,
+            r.iceoryx2_us.p99,
+            r.ratio_p50,
+            r.ratio_p99
+        );
+    }
+    s
+}

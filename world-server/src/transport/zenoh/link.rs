@@ -1,0 +1,405 @@
+//! [`ZenohAgents`]: the [`AgentLink`] over Zenoh, for spawned and for external agents.
+
+use super::ZenohOptions;
+use super::session::{Declared, Incoming};
+use crate::transport::process::{forward_stderr, stop_grace};
+use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind};
+use shared_types::children::{self, Late};
+use shared_types::wire;
+use shared_types::{AgentConfig, Command, Sensing};
+use std::process::{Child, Stdio};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+
+/// How often a joining run looks for spawned agents that exited before joining.
+const JOIN_POLL: Duration = Duration::from_millis(50);
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum State {
+    Joining,
+    Live,
+    Down,
+}
+
+struct Robot {
+    state: State,
+    /// Has been live before: its next token is an `Up`.
+    was_live: bool,
+    /// The agent this server spawned (none for external agents).
+    child: Option<Child>,
+    /// Realtime: the newest command received.
+    latest: Option<Command>,
+}
+
+/// The run's agents over Zenoh; dropping it stops them (and reaps those it spawned).
+pub struct ZenohAgents {
+    opts: ZenohOptions,
+    robots: Vec<Robot>,
+    rx: Receiver<Incoming>,
+    events: Vec<LinkEvent>,
+    /// Warnings already printed (an unreadable message is named once, not every tick).
+    warned: std::collections::BTreeSet<String>,
+    buf: Vec<u8>,
+    joined_after: Duration,
+    // Last: publishers and subscribers go before the session.
+    declared: Declared,
+}
+
+impl ZenohAgents {
+    /// Listens, spawns the agents (unless external) and waits, up to the join timeout, until
+    /// every robot's agent has joined; the error names the robots still missing.
+    pub fn start(configs: &[AgentConfig], opts: ZenohOptions) -> Result<Self, LinkError> {
+        let started = Instant::now();
+        let (tx, rx) = channel();
+        let run = opts.process.run.as_str().to_string();
+        let declared = Declared::open(&run, &opts.listen, Arc::new(configs.to_vec()), tx)?;
+        let robots = configs
+            .iter()
+            .map(|_| Robot {
+                state: State::Joining,
+                was_live: false,
+                child: None,
+                latest: None,
+            })
+            .collect();
+        let mut me = Self {
+            opts,
+            robots,
+            rx,
+            events: Vec::new(),
+            warned: Default::default(),
+            buf: Vec::with_capacity(512),
+            joined_after: Duration::ZERO,
+            declared,
+        };
+        if !me.opts.external {
+            for i in 0..me.robots.len() {
+                if !me.opts.process.spawn_skip.contains(&(i as u32)) {
+                    me.spawn(i)?;
+                }
+            }
+        }
+        me.wait_joined(started + me.opts.process.join_timeout)?;
+        me.joined_after = started.elapsed();
+        Ok(me)
+    }
+
+    /// How long the start took, until every agent had joined.
+    pub fn joined_after(&self) -> Duration {
+        self.joined_after
+    }
+
+    /// Starts robot `i`'s agent here, connecting to this server's endpoint.
+    fn spawn(&mut self, i: usize) -> Result<(), LinkError> {
+        let p = &self.opts.process;
+        let mut cmd = std::process::Command::new(&p.agent_bin);
+        cmd.args(&p.agent_args)
+            .args(["--connect", &self.opts.connect])
+            .args(["--run", p.run.as_str(), "--id", &i.to_string()])
+            .arg("--join-timeout")
+            .arg(p.join_timeout.as_secs_f64().to_string())
+            .stdin(Stdio::null())
+            .stderr(Stdio::piped());
+        let mut child = children::own_process_group(&mut cmd).spawn().map_err(|e| {
+            LinkError(format!(
+                "cannot start agent {i} ({}): {e}",
+                p.agent_bin.display()
+            ))
+        })?;
+        if let Some(pipe) = child.stderr.take() {
+            forward_stderr(i, pipe);
+        }
+        let r = &mut self.robots[i];
+        r.child = Some(child);
+        r.state = State::Joining;
+        r.latest = None;
+        Ok(())
+    }
+
+    fn wait_joined(&mut self, deadline: Instant) -> Result<(), LinkError> {
+        loop {
+            if self.robots.iter().all(|r| r.state != State::Joining) {
+                return Ok(());
+            }
+            self.check_spawned_alive()?;
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(self.not_joined());
+            }
+            self.receive((deadline - now).min(JOIN_POLL), u64::MAX, &mut [])?;
+        }
+    }
+
+    fn check_spawned_alive(&mut self) -> Result<(), LinkError> {
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            if r.state == State::Joining
+                && let Some(child) = r.child.as_mut()
+                && let Ok(Some(status)) = child.try_wait()
+            {
+                r.child = None;
+                return Err(LinkError(format!(
+                    "agent {i} exited while joining ({status})"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    fn not_joined(&self) -> LinkError {
+        let missing: Vec<String> = self
+            .robots
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.state == State::Joining)
+            .map(|(i, _)| i.to_string())
+            .collect();
+        let shown = missing
+            .iter()
+            .take(10)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join(", ");
+        let more = match missing.len().saturating_sub(10) {
+            0 => String::new(),
+            k => format!(" and {k} more"),
+        };
+        let how = if self.opts.external {
+            format!(
+                " (start each with: robot-agent --connect tcp/<this host>:<port of {}> --run {} --id K)",
+                self.opts.listen, self.opts.process.run
+            )
+        } else {
+            String::new()
+        };
+        LinkError(format!(
+            "robots {shown}{more} had no agent join over zenoh within {:?}{how}",
+            self.opts.process.join_timeout
+        ))
+    }
+
+    /// Waits up to `timeout` for one message, then takes every other one waiting. Returns
+    /// how many commands for `tick` filled their slot, and how many pending robots left.
+    fn receive(
+        &mut self,
+        timeout: Duration,
+        tick: u64,
+        commands: &mut [Option<Command>],
+    ) -> Result<usize, LinkError> {
+        let first = match self.rx.recv_timeout(timeout) {
+            Ok(m) => m,
+            Err(RecvTimeoutError::Timeout) => return Ok(0),
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err(LinkError("the zenoh session closed".into()));
+            }
+        };
+        let mut done = self.handle(first, tick, commands);
+        while let Ok(m) = self.rx.try_recv() {
+            done += self.handle(m, tick, commands);
+        }
+        Ok(done)
+    }
+
+    /// Handles one message; returns 1 when it settles a robot still pending for `tick`
+    /// (its command arrived, or it went down).
+    fn handle(&mut self, m: Incoming, tick: u64, commands: &mut [Option<Command>]) -> usize {
+        match m {
+            Incoming::Command(c) => {
+                let Some(r) = self.robots.get_mut(c.robot_id as usize) else {
+                    return 0;
+                };
+                if r.state != State::Live {
+                    return 0;
+                }
+                r.latest = Some(c);
+                match commands.get_mut(c.robot_id as usize) {
+                    Some(slot @ None) if c.tick == tick => {
+                        *slot = Some(c);
+                        1
+                    }
+                    _ => 0,
+                }
+            }
+            Incoming::Alive(k) => {
+                self.up(k);
+                0
+            }
+            Incoming::Gone(k) => self.down(k, tick, commands),
+            Incoming::Unreadable(what) => {
+                if self.warned.insert(what.clone()) {
+                    eprintln!("warning: ignored an unreadable zenoh message: {what}");
+                }
+                0
+            }
+        }
+    }
+
+    fn up(&mut self, k: u32) {
+        let Some(r) = self.robots.get_mut(k as usize) else {
+            return;
+        };
+        if r.state == State::Live {
+            return;
+        }
+        r.state = State::Live;
+        r.latest = None;
+        if r.was_live {
+            self.events.push(LinkEvent {
+                robot: k,
+                kind: LinkEventKind::Up,
+            });
+        }
+        r.was_live = true;
+    }
+
+    /// Robot `k`'s agent left: the robot holds still; with `restart`, a spawned agent is
+    /// started again (it joins while the run goes on). Returns 1 if it was pending.
+    fn down(&mut self, k: u32, tick: u64, commands: &mut [Option<Command>]) -> usize {
+        let restart = self.opts.process.restart && !self.opts.external;
+        let Some(r) = self.robots.get_mut(k as usize) else {
+            return 0;
+        };
+        if r.state != State::Live {
+            return 0;
+        }
+        r.state = State::Down;
+        r.latest = None;
+        if let Some(mut c) = r.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        self.events.push(LinkEvent {
+            robot: k,
+            kind: LinkEventKind::Down,
+        });
+        if restart && let Err(e) = self.spawn(k as usize) {
+            eprintln!("warning: {e}");
+        }
+        let pending = tick != u64::MAX && matches!(commands.get(k as usize), Some(None));
+        usize::from(pending)
+    }
+
+    fn exchange(
+        &mut self,
+        sensing: &[Sensing],
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError> {
+        let tick = sensing.first().map_or(0, |s| s.tick);
+        // Joins and leaves that arrived between ticks, before choosing whom to send to.
+        while let Ok(m) = self.rx.try_recv() {
+            self.handle(m, tick, &mut []);
+        }
+        let mut pending = 0usize;
+        for (i, s) in sensing.iter().enumerate() {
+            if self.robots[i].state == State::Live {
+                wire::encode_sensing(s, &mut self.buf);
+                self.declared.sensing[i]
+                    .put(self.buf.as_slice())
+                    .wait()
+                    .map_err(|e| LinkError(format!("sending robot {i}'s sensing: {e}")))?;
+                pending += 1;
+            }
+        }
+        if self.opts.process.lockstep {
+            self.lockstep_wait(pending, tick, commands)
+        } else {
+            self.realtime_take(tick, commands)
+        }
+    }
+
+    /// Lockstep: waits for every live agent's command for `tick` (an agent that leaves
+    /// meanwhile is no longer waited for), at most the tick timeout; then lets restarted
+    /// agents rejoin before the next tick.
+    fn lockstep_wait(
+        &mut self,
+        mut pending: usize,
+        tick: u64,
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError> {
+        let deadline = Instant::now() + self.opts.process.tick_timeout;
+        while pending > 0 {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            pending = pending.saturating_sub(self.receive(deadline - now, tick, commands)?);
+        }
+        let rejoining = self
+            .robots
+            .iter()
+            .any(|r| r.state == State::Joining && r.was_live);
+        if rejoining {
+            self.wait_joined(Instant::now() + self.opts.process.join_timeout)?;
+        }
+        Ok(())
+    }
+
+    fn realtime_take(
+        &mut self,
+        tick: u64,
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError> {
+        while let Ok(m) = self.rx.try_recv() {
+            self.handle(m, tick, &mut []);
+        }
+        for (r, c) in self.robots.iter().zip(commands.iter_mut()) {
+            *c = if r.state == State::Live {
+                r.latest
+            } else {
+                None
+            };
+        }
+        Ok(())
+    }
+}
+
+impl AgentLink for ZenohAgents {
+    fn exchange(
+        &mut self,
+        sensing: &[Sensing],
+        commands: &mut [Option<Command>],
+    ) -> Result<(), LinkError> {
+        ZenohAgents::exchange(self, sensing, commands)
+    }
+
+    fn take_events(&mut self, out: &mut Vec<LinkEvent>) {
+        out.append(&mut self.events);
+    }
+}
+
+impl Drop for ZenohAgents {
+    /// Tells every agent to stop, then waits (one shared grace period) until the spawned
+    /// agents are reaped and every agent's token is gone, so external agents get the stop
+    /// before the session closes.
+    fn drop(&mut self) {
+        let stop = wire::encode_stop();
+        for p in &self.declared.control {
+            let _ = p.put(stop.as_slice()).wait();
+        }
+        let grace = stop_grace(self.robots.len());
+        let deadline = Instant::now() + grace;
+        let running: Vec<Child> = self
+            .robots
+            .iter_mut()
+            .filter_map(|r| r.child.take())
+            .collect();
+        children::reap_all(running, grace, Late::Kill);
+        while self.robots.iter().any(|r| r.state == State::Live) {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            match self.rx.recv_timeout(deadline - now) {
+                Ok(Incoming::Gone(k)) => {
+                    if let Some(r) = self.robots.get_mut(k as usize) {
+                        r.state = State::Down;
+                    }
+                }
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        let _ = self.declared.session.close().wait();
+    }
+}

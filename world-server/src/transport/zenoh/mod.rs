@@ -1,0 +1,91 @@
+//! Agents over Zenoh: agent processes on this host or on others, joined by TCP.
+//!
+//! The messages are those of the iceoryx2 transport, in the explicit little-endian codec of
+//! [`shared_types::wire`], under the keys of [`shared_types::wire::keys`] (`rdv/<run>/...`).
+//! An agent fetches its configuration from the server's queryable, subscribes to its own
+//! sensing key only, and then declares a liveliness token: the token is its "joined", its
+//! loss (the agent's process or host gone, its connection closed) is its "down". A new agent
+//! for the same robot declares the token again and is up. The server's own token tells the
+//! agents it lives. The tick loop calls Zenoh's blocking API only; Zenoh's tokio runtime
+//! stays inside Zenoh. The options exist in every build; the link only with the cargo
+//! feature `zenoh`.
+
+#[cfg(feature = "zenoh")]
+mod link;
+#[cfg(feature = "zenoh")]
+mod session;
+
+#[cfg(feature = "zenoh")]
+pub use link::ZenohAgents;
+
+use super::ProcessOptions;
+
+/// Whether this build carries the Zenoh transport.
+pub const AVAILABLE: bool = cfg!(feature = "zenoh");
+
+/// The error of `--transport zenoh` in a build without it.
+pub const MISSING: &str = "this build has no Zenoh; rebuild with --features zenoh (cargo build --release --features world-server/zenoh)";
+
+/// How a Zenoh run listens and where its agents come from.
+#[derive(Debug, Clone)]
+pub struct ZenohOptions {
+    /// Run id, timeouts, restarts and, for spawned agents, the agent program (its
+    /// `spawn_skip` and `agent_bin` are unused for external agents).
+    pub process: ProcessOptions,
+    /// The endpoint the server listens on, e.g. `tcp/0.0.0.0:7447`.
+    pub listen: String,
+    /// The endpoint spawned agents connect to (the listen endpoint as seen from this host).
+    pub connect: String,
+    /// `true`: agents are started elsewhere; the server starts none and waits for all.
+    pub external: bool,
+}
+
+/// The endpoint a local agent connects to for a listen endpoint: a wildcard address
+/// (`0.0.0.0`, `[::]`) becomes the loopback address.
+pub fn local_connect(listen: &str) -> String {
+    listen
+        .replace("/0.0.0.0:", "/127.0.0.1:")
+        .replace("/[::]:", "/[::1]:")
+}
+
+/// A `tcp/127.0.0.1:PORT` endpoint on a port that was free a moment ago (spawned agents
+/// with no `--listen`).
+pub fn free_loopback_endpoint() -> Result<String, String> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0")
+        .map_err(|e| format!("no free TCP port on 127.0.0.1: {e}"))?;
+    let port = l
+        .local_addr()
+        .map_err(|e| format!("no free TCP port on 127.0.0.1: {e}"))?
+        .port();
+    Ok(format!("tcp/127.0.0.1:{port}"))
+}
+
+/// Checks an endpoint's form, `tcp/HOST:PORT`, naming the flag that gave it.
+pub fn check_endpoint(flag: &str, e: &str) -> Result<(), String> {
+    let ok = e
+        .strip_prefix("tcp/")
+        .and_then(|a| a.rsplit_once(':'))
+        .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{flag} must be a TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447), got {e:?}"
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn endpoints() {
+        assert!(check_endpoint("--listen", "tcp/0.0.0.0:7447").is_ok());
+        assert!(check_endpoint("--listen", "tcp/[::]:7447").is_ok());
+        assert!(check_endpoint("--listen", "udp/1.2.3.4:1").is_err());
+        assert!(check_endpoint("--listen", "tcp/host:port").is_err());
+        assert_eq!(local_connect("tcp/0.0.0.0:7447"), "tcp/127.0.0.1:7447");
+        assert_eq!(local_connect("tcp/10.77.0.1:9"), "tcp/10.77.0.1:9");
+    }
+}

@@ -1,0 +1,178 @@
+//! The server's Zenoh session and everything it declares for one run.
+
+use super::super::LinkError;
+use shared_types::wire::{self, keys};
+use shared_types::{AgentConfig, Command};
+use std::sync::Arc;
+use std::sync::mpsc::Sender;
+use zenoh::Wait;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::qos::CongestionControl;
+use zenoh::query::Queryable;
+use zenoh::sample::{Sample, SampleKind};
+
+/// What the session's callbacks hand the tick loop (one channel for all of it, so a wait
+/// for commands also sees an agent leave).
+#[derive(Debug)]
+pub(super) enum Incoming {
+    Command(Command),
+    /// Robot `k`'s liveliness token appeared.
+    Alive(u32),
+    /// Robot `k`'s liveliness token is gone.
+    Gone(u32),
+    /// A message this build could not read (reported once per kind of trouble).
+    Unreadable(String),
+}
+
+/// The server's side of one run: one sensing and one control publisher per robot, the
+/// command subscriber, the agents' liveliness subscriber, the configuration queryable and
+/// the server's own token. Dropping it undeclares them all; the session closes last.
+pub(super) struct Declared {
+    pub sensing: Vec<Publisher<'static>>,
+    pub control: Vec<Publisher<'static>>,
+    _commands: Subscriber<()>,
+    _alive: Subscriber<()>,
+    _config: Queryable<()>,
+    _token: LivelinessToken,
+    pub session: zenoh::Session,
+}
+
+fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> LinkError {
+    let what = what.to_string();
+    move |e| LinkError(format!("{what}: {e}"))
+}
+
+/// A router that listens on `listen` only: no multicast scouting, no gossip, no outgoing
+/// connections, so it meets exactly the agents that connect to it.
+fn config(listen: &str) -> Result<zenoh::Config, LinkError> {
+    let mut c = zenoh::Config::default();
+    let entries = [
+        ("mode", "\"router\"".to_string()),
+        ("listen/endpoints", format!("[\"{listen}\"]")),
+        ("connect/endpoints", "[]".to_string()),
+        ("scouting/multicast/enabled", "false".to_string()),
+        ("scouting/gossip/enabled", "false".to_string()),
+    ];
+    for (key, value) in entries {
+        c.insert_json5(key, &value)
+            .map_err(zerr(format!("zenoh configuration {key}")))?;
+    }
+    Ok(c)
+}
+
+impl Declared {
+    pub fn open(
+        run: &str,
+        listen: &str,
+        configs: Arc<Vec<AgentConfig>>,
+        tx: Sender<Incoming>,
+    ) -> Result<Self, LinkError> {
+        let session = zenoh::open(config(listen)?)
+            .wait()
+            .map_err(zerr(format!("cannot listen on {listen}")))?;
+        let mut sensing = Vec::with_capacity(configs.len());
+        let mut control = Vec::with_capacity(configs.len());
+        for c in configs.iter() {
+            sensing.push(publisher(&session, keys::sensing(run, c.robot_id))?);
+            control.push(publisher(&session, keys::control(run, c.robot_id))?);
+        }
+        let commands = commands(&session, run, tx.clone())?;
+        let alive = alive(&session, run, tx)?;
+        let config = queryable(&session, run, configs)?;
+        let token = session
+            .liveliness()
+            .declare_token(keys::server_alive(run))
+            .wait()
+            .map_err(zerr("server liveliness token"))?;
+        Ok(Self {
+            sensing,
+            control,
+            _commands: commands,
+            _alive: alive,
+            _config: config,
+            _token: token,
+            session,
+        })
+    }
+}
+
+/// Express (unbatched) and blocking when congested: lockstep must never lose a message.
+fn publisher(session: &zenoh::Session, key: String) -> Result<Publisher<'static>, LinkError> {
+    session
+        .declare_publisher(key.clone())
+        .express(true)
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .map_err(zerr(format!("publisher {key}")))
+}
+
+fn commands(
+    session: &zenoh::Session,
+    run: &str,
+    tx: Sender<Incoming>,
+) -> Result<Subscriber<()>, LinkError> {
+    let key = keys::every_robot(run, "command");
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |s: Sample| {
+            let bytes = s.payload().to_bytes();
+            let msg = match wire::decode_command(&bytes) {
+                Ok(c) if keys::robot_of(s.key_expr().as_str()) == Some(c.robot_id) => {
+                    Incoming::Command(c)
+                }
+                Ok(c) => Incoming::Unreadable(format!(
+                    "command of robot {} on {}",
+                    c.robot_id,
+                    s.key_expr()
+                )),
+                Err(e) => Incoming::Unreadable(format!("{}: {e}", s.key_expr())),
+            };
+            let _ = tx.send(msg);
+        })
+        .wait()
+        .map_err(zerr(format!("subscriber {key}")))
+}
+
+fn alive(
+    session: &zenoh::Session,
+    run: &str,
+    tx: Sender<Incoming>,
+) -> Result<Subscriber<()>, LinkError> {
+    let key = keys::every_robot(run, "alive");
+    session
+        .liveliness()
+        .declare_subscriber(key.clone())
+        .history(true)
+        .callback(move |s: Sample| {
+            if let Some(k) = keys::robot_of(s.key_expr().as_str()) {
+                let _ = tx.send(match s.kind() {
+                    SampleKind::Put => Incoming::Alive(k),
+                    SampleKind::Delete => Incoming::Gone(k),
+                });
+            }
+        })
+        .wait()
+        .map_err(zerr(format!("liveliness subscriber {key}")))
+}
+
+/// Answers `rdv/<run>/robot/<k>/config` with robot `k`'s configuration.
+fn queryable(
+    session: &zenoh::Session,
+    run: &str,
+    configs: Arc<Vec<AgentConfig>>,
+) -> Result<Queryable<()>, LinkError> {
+    let key = keys::every_robot(run, "config");
+    session
+        .declare_queryable(key.clone())
+        .callback(move |q| {
+            let robot = keys::robot_of(q.key_expr().as_str());
+            if let Some(c) = robot.and_then(|k| configs.get(k as usize)) {
+                let mut buf = Vec::new();
+                wire::encode_config(c, &mut buf);
+                let _ = q.reply(q.key_expr().clone(), buf).wait();
+            }
+        })
+        .wait()
+        .map_err(zerr(format!("queryable {key}")))
+}
