@@ -13,7 +13,9 @@ use std::time::Duration;
 /// How long one wait for sensing lasts before the agent checks its stop flag and its server.
 pub const LIVENESS_POLL: Duration = Duration::from_millis(100);
 
-/// What a wait for sensing brought.
+/// What a wait for sensing brought. Returned by value once per tick and never stored, so the
+/// large variant is no cost worth a heap allocation per tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Next {
     /// The newest sensing waiting (older ones are skipped).

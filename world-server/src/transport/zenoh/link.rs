@@ -167,7 +167,8 @@ impl ZenohAgents {
         };
         let how = if self.opts.external {
             format!(
-                " (start each with: robot-agent --connect tcp/<this host>:<port of {}> --run {} --id K)",
+                " (an agent joins with: robot-agent --connect {} --run {} --id K, its host \
+                 being this server's address as the agent reaches it)",
                 self.opts.listen, self.opts.process.run
             )
         } else {
