@@ -371,3 +371,27 @@ fn across_a_veth_pair_agents_give_the_same_digest_and_rejoin() {
     drop(procs);
     runs.assert_clean();
 }
+
+#[test]
+fn realtime_over_zenoh_reports_staleness() {
+    let runs = Runs::new("zen-rt");
+    let id = format!("zr{}", std::process::id());
+    let sm = run(
+        &runs,
+        "fig6-modified-single",
+        "2",
+        &[
+            "--transport",
+            "zenoh",
+            "--mode",
+            "realtime",
+            "--run-id",
+            &id,
+        ],
+        "rt",
+    );
+    assert_eq!(sm["mode"], "realtime");
+    let samples = sm["staleness"]["samples"].as_u64().unwrap_or(0);
+    assert!(samples > 0, "no staleness samples: {}", sm["staleness"]);
+    runs.assert_clean();
+}
