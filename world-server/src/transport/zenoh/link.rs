@@ -31,6 +31,8 @@ struct Robot {
     child: Option<Child>,
     /// Realtime: the newest command received.
     latest: Option<Command>,
+    /// Lockstep: sent this tick's sensing, its command not in yet.
+    pending: bool,
 }
 
 /// The run's agents over Zenoh; dropping it stops them (and reaps those it spawned).
@@ -62,6 +64,7 @@ impl ZenohAgents {
                 was_live: false,
                 child: None,
                 latest: None,
+                pending: false,
             })
             .collect();
         let mut me = Self {
@@ -215,8 +218,9 @@ impl ZenohAgents {
                 }
                 r.latest = Some(c);
                 match commands.get_mut(c.robot_id as usize) {
-                    Some(slot @ None) if c.tick == tick => {
+                    Some(slot @ None) if c.tick == tick && r.pending => {
                         *slot = Some(c);
+                        r.pending = false;
                         1
                     }
                     _ => 0,
@@ -226,7 +230,7 @@ impl ZenohAgents {
                 self.up(k);
                 0
             }
-            Incoming::Gone(k) => self.down(k, tick, commands),
+            Incoming::Gone(k) => self.down(k),
             Incoming::Unreadable(what) => {
                 if self.warned.insert(what.clone()) {
                     eprintln!("warning: ignored an unreadable zenoh message: {what}");
@@ -255,8 +259,9 @@ impl ZenohAgents {
     }
 
     /// Robot `k`'s agent left: the robot holds still; with `restart`, a spawned agent is
-    /// started again (it joins while the run goes on). Returns 1 if it was pending.
-    fn down(&mut self, k: u32, tick: u64, commands: &mut [Option<Command>]) -> usize {
+    /// started again (it joins while the run goes on). Returns 1 if this tick still waited
+    /// for its command.
+    fn down(&mut self, k: u32) -> usize {
         let restart = self.opts.process.restart && !self.opts.external;
         let Some(r) = self.robots.get_mut(k as usize) else {
             return 0;
@@ -266,6 +271,7 @@ impl ZenohAgents {
         }
         r.state = State::Down;
         r.latest = None;
+        let was_pending = std::mem::take(&mut r.pending);
         if let Some(mut c) = r.child.take() {
             let _ = c.kill();
             let _ = c.wait();
@@ -277,8 +283,7 @@ impl ZenohAgents {
         if restart && let Err(e) = self.spawn(k as usize) {
             eprintln!("warning: {e}");
         }
-        let pending = tick != u64::MAX && matches!(commands.get(k as usize), Some(None));
-        usize::from(pending)
+        usize::from(was_pending)
     }
 
     fn exchange(
@@ -293,12 +298,14 @@ impl ZenohAgents {
         }
         let mut pending = 0usize;
         for (i, s) in sensing.iter().enumerate() {
+            self.robots[i].pending = false;
             if self.robots[i].state == State::Live {
                 wire::encode_sensing(s, &mut self.buf);
                 self.declared.sensing[i]
                     .put(self.buf.as_slice())
                     .wait()
                     .map_err(|e| LinkError(format!("sending robot {i}'s sensing: {e}")))?;
+                self.robots[i].pending = self.opts.process.lockstep;
                 pending += 1;
             }
         }
