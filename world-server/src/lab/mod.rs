@@ -8,6 +8,7 @@ pub(crate) mod floor;
 pub(crate) mod floor_agent;
 pub(crate) mod maps;
 pub(crate) mod perf;
+pub(crate) mod perf_zenoh;
 pub(crate) mod pool;
 pub(crate) mod shard;
 pub(crate) mod sweep;

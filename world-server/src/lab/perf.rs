@@ -147,6 +147,8 @@ pub struct BenchReport {
     pub realtime: Option<RealtimeRow>,
     pub inprocess: Vec<ThroughputRow>,
     pub recorder: Option<RecorderRow>,
+    /// Lockstep over Zenoh against iceoryx2 (`perf_zenoh`).
+    pub zenoh: Vec<super::perf_zenoh::ZenohRow>,
 }
 
 /// A swarm of `n` robots spread over a world sized for them, one obstacle in the middle.
@@ -414,6 +416,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         lockstep.push(l);
         startup.push(s);
     }
+    let zenoh = super::perf_zenoh::rows(spec, &say)?;
     say(format!(
         "realtime, {} agents, {} s",
         spec.realtime_agents, spec.realtime_seconds
@@ -441,6 +444,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         realtime,
         inprocess,
         recorder,
+        zenoh,
     })
 }
 
@@ -517,6 +521,7 @@ pub fn table(r: &BenchReport) -> String {
     s.push('\n');
     lockstep_table(&mut s, r);
     startup_table(&mut s, r);
+    s.push_str(&super::perf_zenoh::table(&r.zenoh));
     if let Some(rt) = &r.realtime {
         let _ = writeln!(
             s,

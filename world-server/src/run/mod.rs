@@ -22,13 +22,15 @@ use recorder::RecordOptions;
 use recorder::WorldInfo;
 use recorder::ws::{LiveServeError, LiveServer};
 use settle::{ContactObserver, SettlingObserver};
+use shared_types::AgentConfig;
+use shared_types::services::RunId;
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 use summary::RunSummary;
 
 pub use observe::{Observer, ProgressSink, Silent, Wall};
-pub use plan::{Agents, AgentsMode, LiveRequest, RecordRequest, RunPlan, Timing};
+pub use plan::{Agents, AgentsMode, LiveRequest, RecordRequest, RunPlan, Timing, Transport};
 
 /// A run that could not be carried out (exit code 1); bad input is refused before a run.
 #[derive(Debug, thiserror::Error)]
@@ -54,6 +56,9 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
     let mut m = BTreeMap::new();
     m.insert("agents".into(), plan.agents_mode().name().into());
     m.insert("mode".into(), plan.timing.name().into());
+    if plan.transport() != Transport::Iceoryx2 {
+        m.insert("transport".into(), plan.transport().name().into());
+    }
     if let Some(run) = plan.run_id() {
         m.insert("run_id".into(), run.to_string());
     }
@@ -72,6 +77,9 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
 
 /// Carries out `plan`, recording it if asked.
 pub fn run(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary, RunError> {
+    if let Some(z) = plan.zenoh_options() {
+        return run_zenoh(plan, z, progress);
+    }
     match plan.process_options() {
         None => run_in_process(plan, progress),
         Some(p) => run_processes(plan, p, progress),
@@ -106,7 +114,24 @@ fn run_processes(
     p: ProcessOptions,
     progress: &mut dyn ProgressSink,
 ) -> Result<RunSummary, RunError> {
-    let _dir = RunDir::create(&p.run).map_err(RunError::RunDir)?;
+    let (run, join_timeout) = (p.run.clone(), p.join_timeout);
+    let start = |configs: &[AgentConfig]| -> Result<Box<dyn AgentLink>, LinkError> {
+        Ok(Box::new(ProcessAgents::start(configs, p)?))
+    };
+    run_with_agent_processes(plan, &run, join_timeout, start, progress)
+}
+
+/// A run whose agents are processes (here over iceoryx2, or anywhere over Zenoh): the run
+/// folder, the recorder process reading frames over iceoryx2 on this host, the live view,
+/// then the link `start` opens for the scenario's agents.
+fn run_with_agent_processes(
+    plan: &RunPlan,
+    run: &RunId,
+    join_timeout: Duration,
+    start: impl FnOnce(&[AgentConfig]) -> Result<Box<dyn AgentLink>, LinkError>,
+    progress: &mut dyn ProgressSink,
+) -> Result<RunSummary, RunError> {
+    let _dir = RunDir::create(run).map_err(RunError::RunDir)?;
     // Frames are always published in process runs, so a recorder can attach by hand;
     // with recording on, the server starts one and waits until it listens.
     let record = plan.record.as_ref();
@@ -114,15 +139,14 @@ fn run_processes(
     let options = record.map_or_else(RecordOptions::default, |r| r.options);
     let info = world_info(&plan.scenario, settings(plan));
     let live = start_live(plan, info.clone())?;
-    let mut rec = ProcessRecording::start(&p.run, &info, spawn, options, p.join_timeout)
+    let mut rec = ProcessRecording::start(run, &info, spawn, options, join_timeout)
         .map_err(RunError::Recorder)?;
-    let configs = plan.scenario.agent_configs();
-    let mut link = ProcessAgents::start(&configs, p).map_err(RunError::Agents)?;
+    let mut link = start(&plan.scenario.agent_configs()).map_err(RunError::Agents)?;
     let mut tee = Tee {
         record: Some(&mut rec),
         live: live.as_ref(),
     };
-    let mut summary = run_with_link(plan, &mut link, Some(&mut tee), progress)?;
+    let mut summary = run_with_link(plan, link.as_mut(), Some(&mut tee), progress)?;
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));
     summary.live = live.map(LiveServer::finish);
@@ -140,6 +164,29 @@ fn start_live(plan: &RunPlan, info: WorldInfo) -> Result<Option<LiveServer>, Run
         live.addr()
     );
     Ok(Some(live))
+}
+
+/// Agents over Zenoh; the recorder, on the server's host, still reads frames over iceoryx2.
+fn run_zenoh(
+    plan: &RunPlan,
+    z: crate::transport::ZenohOptions,
+    progress: &mut dyn ProgressSink,
+) -> Result<RunSummary, RunError> {
+    #[cfg(feature = "zenoh")]
+    {
+        let (run, join_timeout) = (z.process.run.clone(), z.process.join_timeout);
+        let start = |configs: &[AgentConfig]| -> Result<Box<dyn AgentLink>, LinkError> {
+            Ok(Box::new(crate::transport::ZenohAgents::start(configs, z)?))
+        };
+        run_with_agent_processes(plan, &run, join_timeout, start, progress)
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (plan, z, progress);
+        Err(RunError::Agents(LinkError(
+            crate::transport::zenoh::MISSING.into(),
+        )))
+    }
 }
 
 /// Runs `scenario` through any agent link: the tick pipeline, its observers and pacing.
