@@ -189,6 +189,49 @@ pub struct ProcessRecording {
     _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
 }
 
+/// Writes `run.json`, the world a recorder attaching to `run` is told about.
+fn write_run_info(
+    run: &shared_types::services::RunId,
+    info: &WorldInfo,
+) -> Result<(), RecordError> {
+    let path = shared_types::services::run_info_file(run);
+    let run_info_error = |cause| RecordError::RunInfo {
+        path: path.clone(),
+        cause,
+    };
+    let json = serde_json::to_string(info)
+        .map_err(|e| run_info_error(std::io::Error::other(e.to_string())))?;
+    std::fs::write(&path, json).map_err(run_info_error)
+}
+
+/// Starts `recorder --run ID --out FILE` for `run`.
+fn spawn_recorder(
+    recorder_bin: &Path,
+    run: &shared_types::services::RunId,
+    out: &Path,
+    opts: &RecordOptions,
+) -> Result<std::process::Child, RecordError> {
+    let existing_flag: &[&str] = match opts.existing {
+        Existing::Refuse => &[],
+        Existing::Replace => &["--force"],
+        Existing::Renumber => &["--renumber"],
+    };
+    let mut cmd = std::process::Command::new(recorder_bin);
+    // Out of the server's process group: Ctrl-C in a terminal reaches only the server,
+    // which finishes the tick and then stops the recorder itself.
+    shared_types::children::own_process_group(&mut cmd);
+    cmd.args(["--run", run.as_str(), "--out"])
+        .arg(out)
+        .args(["--rate-hz", &opts.rate_hz.to_string()])
+        .args(existing_flag)
+        .stdin(std::process::Stdio::null())
+        .spawn()
+        .map_err(|cause| RecordError::Spawn {
+            bin: recorder_bin.to_path_buf(),
+            cause,
+        })
+}
+
 impl ProcessRecording {
     /// Writes `run.json`, creates the frame service, starts `recorder --run ID --out FILE`
     /// and waits until it listens, so it sees the first tick.
@@ -210,14 +253,7 @@ impl ProcessRecording {
                 cause: format!("{e:?}"),
             }
         };
-        let info_path = services::run_info_file(run);
-        let run_info_error = |cause| RecordError::RunInfo {
-            path: info_path.clone(),
-            cause,
-        };
-        let json = serde_json::to_string(info)
-            .map_err(|e| run_info_error(std::io::Error::other(e.to_string())))?;
-        std::fs::write(&info_path, json).map_err(run_info_error)?;
+        write_run_info(run, info)?;
         let cfg = services::iox_config(run, n).map_err(RecordError::Config)?;
         let node = NodeBuilder::new()
             .config(&cfg)
@@ -242,26 +278,7 @@ impl ProcessRecording {
         let Some((out, recorder_bin)) = spawn else {
             return Ok(Self::new(publisher, None, run, PathBuf::new(), node));
         };
-        let existing_flag: &[&str] = match opts.existing {
-            Existing::Refuse => &[],
-            Existing::Replace => &["--force"],
-            Existing::Renumber => &["--renumber"],
-        };
-        let mut cmd = std::process::Command::new(recorder_bin);
-        // Out of the server's process group: Ctrl-C in a terminal reaches only the server,
-        // which finishes the tick and then stops the recorder itself.
-        shared_types::children::own_process_group(&mut cmd);
-        let child = cmd
-            .args(["--run", run.as_str(), "--out"])
-            .arg(out)
-            .args(["--rate-hz", &opts.rate_hz.to_string()])
-            .args(existing_flag)
-            .stdin(std::process::Stdio::null())
-            .spawn()
-            .map_err(|cause| RecordError::Spawn {
-                bin: recorder_bin.to_path_buf(),
-                cause,
-            })?;
+        let child = spawn_recorder(recorder_bin, run, out, &opts)?;
         let mut me = Self::new(publisher, Some(child), run, out.to_path_buf(), node);
         let deadline = std::time::Instant::now() + timeout;
         while svc.dynamic_config().number_of_subscribers() == 0 {

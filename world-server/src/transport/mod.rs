@@ -9,6 +9,7 @@ use shared_types::{Command, Sensing};
 
 mod in_process;
 mod process;
+mod roster;
 pub mod zenoh;
 
 #[cfg(feature = "zenoh")]

@@ -7,6 +7,7 @@
 //! Lockstep waits (event-driven, with a per-tick timeout) for every live agent; realtime
 //! takes the newest command it has.
 
+use super::roster::{self, State};
 use super::{AgentLink, LinkError, LinkEvent, LinkEventKind};
 use crate::run::run_dir;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
@@ -174,14 +175,6 @@ pub(super) fn stop_grace(agents: usize) -> Duration {
     Duration::from_secs(1) + Duration::from_millis(2) * agents as u32
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum State {
-    /// Started, no `Joined` yet.
-    Joining,
-    Live,
-    Down,
-}
-
 struct Robot {
     ports: ServerPorts,
     config: AgentConfig,
@@ -191,6 +184,15 @@ struct Robot {
     latest: Option<Command>,
     /// Agents started for this robot so far (a restart makes it 2 or more).
     starts: u32,
+}
+
+impl roster::Slot for Robot {
+    fn state(&self) -> State {
+        self.state
+    }
+    fn child(&mut self) -> &mut Option<Child> {
+        &mut self.child
+    }
 }
 
 /// The run's agents; dropping it stops and reaps them.
@@ -405,36 +407,13 @@ impl Session {
     }
 
     fn check_joining_alive(&mut self) -> Result<(), LinkError> {
-        for (i, r) in self.robots.iter_mut().enumerate() {
-            if r.state == State::Joining
-                && let Some(child) = r.child.as_mut()
-                && let Ok(Some(status)) = child.try_wait()
-            {
-                r.child = None;
-                return Err(LinkError(format!(
-                    "agent {i} exited while joining ({status})"
-                )));
-            }
-        }
-        Ok(())
+        roster::exited_while_joining(&mut self.robots)
     }
 
     fn not_joined(&self) -> LinkError {
-        let missing: Vec<usize> = self
-            .robots
-            .iter()
-            .enumerate()
-            .filter(|(_, r)| r.state == State::Joining)
-            .map(|(i, _)| i)
-            .collect();
-        let shown: Vec<String> = missing.iter().take(10).map(|i| i.to_string()).collect();
-        let more = match missing.len().saturating_sub(shown.len()) {
-            0 => String::new(),
-            k => format!(" and {k} more"),
-        };
         LinkError(format!(
-            "agents {}{more} did not join within {:?}",
-            shown.join(", "),
+            "agents {} did not join within {:?}",
+            roster::not_joined(&self.robots),
             self.opts.join_timeout
         ))
     }

@@ -3,6 +3,7 @@
 use super::ZenohOptions;
 use super::session::{Declared, Incoming};
 use crate::transport::process::{forward_stderr, stop_grace};
+use crate::transport::roster::{self, State};
 use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind};
 use shared_types::children::{self, Late};
 use shared_types::wire;
@@ -16,13 +17,6 @@ use zenoh::Wait;
 /// How often a joining run looks for spawned agents that exited before joining.
 const JOIN_POLL: Duration = Duration::from_millis(50);
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum State {
-    Joining,
-    Live,
-    Down,
-}
-
 struct Robot {
     state: State,
     /// Has been live before: its next token is an `Up`.
@@ -33,6 +27,15 @@ struct Robot {
     latest: Option<Command>,
     /// Lockstep: sent this tick's sensing, its command not in yet.
     pending: bool,
+}
+
+impl roster::Slot for Robot {
+    fn state(&self) -> State {
+        self.state
+    }
+    fn child(&mut self) -> &mut Option<Child> {
+        &mut self.child
+    }
 }
 
 /// The run's agents over Zenoh; dropping it stops them (and reaps those it spawned).
@@ -136,38 +139,11 @@ impl ZenohAgents {
     }
 
     fn check_spawned_alive(&mut self) -> Result<(), LinkError> {
-        for (i, r) in self.robots.iter_mut().enumerate() {
-            if r.state == State::Joining
-                && let Some(child) = r.child.as_mut()
-                && let Ok(Some(status)) = child.try_wait()
-            {
-                r.child = None;
-                return Err(LinkError(format!(
-                    "agent {i} exited while joining ({status})"
-                )));
-            }
-        }
-        Ok(())
+        roster::exited_while_joining(&mut self.robots)
     }
 
     fn not_joined(&self) -> LinkError {
-        let missing: Vec<String> = self
-            .robots
-            .iter()
-            .enumerate()
-            .filter(|(_, r)| r.state == State::Joining)
-            .map(|(i, _)| i.to_string())
-            .collect();
-        let shown = missing
-            .iter()
-            .take(10)
-            .cloned()
-            .collect::<Vec<_>>()
-            .join(", ");
-        let more = match missing.len().saturating_sub(10) {
-            0 => String::new(),
-            k => format!(" and {k} more"),
-        };
+        let shown = roster::not_joined(&self.robots);
         let how = if self.opts.external {
             format!(
                 " (an agent joins with: robot-agent --connect {} --run {} --id K, its host \
@@ -178,7 +154,7 @@ impl ZenohAgents {
             String::new()
         };
         LinkError(format!(
-            "robots {shown}{more} had no agent join over zenoh within {:?}{how}",
+            "robots {shown} had no agent join over zenoh within {:?}{how}",
             self.opts.process.join_timeout
         ))
     }
