@@ -85,3 +85,49 @@ fn bench_refuses_agent_counts_it_cannot_run() {
         assert!(err.contains("--ns") || err.contains("ns"), "{err}");
     }
 }
+
+/// The realtime row as asked: its tick loop's scheduling class is reported (granted or, where
+/// the OS refuses, a warning and normal priority), its run recorded and the file removed.
+#[test]
+fn the_realtime_row_runs_as_its_flags_ask() {
+    let dir = Scratch::new("bench-rt");
+    let json = dir.path("bench.json");
+    let o = Command::new(bin("world-server"))
+        .args(["bench", "--quick", "--ns", "1", "--realtime-agents", "2"])
+        .args(["--rt-priority", "10", "--realtime-record", "--json"])
+        .arg(&json)
+        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
+        .env("TMPDIR", &dir.0)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rt = &r["realtime"];
+    assert_eq!(rt["agents"], 2);
+    assert_eq!(rt["recorded"], true);
+    let sched = &rt["rt_scheduling"];
+    assert_eq!(sched["asked_priority"], 10);
+    let granted = sched["granted_priority"] == 10;
+    assert!(
+        granted || !sched["warnings"].as_array().unwrap().is_empty(),
+        "a refusal says why: {sched}"
+    );
+    let recordings: Vec<_> = std::fs::read_dir(&dir.0)
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("bench-realtime")
+        })
+        .collect();
+    assert!(recordings.is_empty(), "the realtime recording is removed");
+    for (flag, value) in [("--rt-priority", "0"), ("--realtime-agents", "0")] {
+        let o = Command::new(bin("world-server"))
+            .args(["bench", "--quick", flag, value])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(flag));
+    }
+}

@@ -70,6 +70,9 @@ pub enum Command {
         /// at what the open-file limit allows; with --quick 1,4].
         #[arg(long, value_delimiter = ',')]
         ns: Option<Vec<usize>>,
+        /// How the realtime row runs (agents, real-time scheduling, recording).
+        #[command(flatten)]
+        realtime: BenchRealtimeArgs,
     },
     /// The agent of the bench's bare iceoryx2 floor (started by `bench`, not by hand).
     #[command(hide = true)]
@@ -225,4 +228,19 @@ pub struct ProcessArgs {
     /// Process agents: run every agent in SCHED_FIFO at this priority (1-99).
     #[arg(long)]
     pub agent_rt_priority: Option<u8>,
+}
+
+/// `bench`'s realtime row: 100 Hz for 30 s (0.5 s with --quick).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct BenchRealtimeArgs {
+    /// Agent processes of the realtime row [default: 256; with --quick 4].
+    #[arg(long, value_name = "N")]
+    pub realtime_agents: Option<usize>,
+    /// The realtime row's tick loop in SCHED_FIFO at this priority (1-99; agents and the
+    /// recorder stay at normal priority); a refusal is a warning and the row says so.
+    #[arg(long, value_name = "1-99")]
+    pub rt_priority: Option<u8>,
+    /// Record the realtime row's run (as `run` does by default), into the temp folder.
+    #[arg(long)]
+    pub realtime_record: bool,
 }

@@ -31,7 +31,12 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             out,
             force,
         } => maps(family, count, seed, &out, force),
-        Command::Bench { json, quick, ns } => bench(json.as_deref(), quick, ns),
+        Command::Bench {
+            json,
+            quick,
+            ns,
+            realtime,
+        } => bench(json.as_deref(), quick, ns, &realtime),
         Command::FloorAgent {
             floor,
             agents,
@@ -241,7 +246,12 @@ fn check_duration(duration: Option<f64>) -> Result<(), CliError> {
 }
 
 /// `world-server bench`.
-pub fn bench(json: Option<&Path>, quick: bool, ns: Option<Vec<usize>>) -> Result<u8, CliError> {
+pub fn bench(
+    json: Option<&Path>,
+    quick: bool,
+    ns: Option<Vec<usize>>,
+    realtime: &args::BenchRealtimeArgs,
+) -> Result<u8, CliError> {
     use crate::lab::perf::{BenchSpec, check_agent_counts, run_bench, table};
     if let Some(ns) = &ns {
         check_agent_counts(ns).map_err(CliError::BadInput)?;
@@ -264,6 +274,7 @@ pub fn bench(json: Option<&Path>, quick: bool, ns: Option<Vec<usize>>) -> Result
     if let Some(ns) = ns {
         spec.agents = ns;
     }
+    realtime_spec(&mut spec, realtime)?;
     run_dir::sweep_stale();
     let report = run_bench(&spec, true).map_err(CliError::Failed)?;
     print!("{}", table(&report));
@@ -272,6 +283,29 @@ pub fn bench(json: Option<&Path>, quick: bool, ns: Option<Vec<usize>>) -> Result
             .map_err(|e| CliError::Failed(format!("cannot write {}: {e}", p.display())))?;
     }
     Ok(0)
+}
+
+/// The realtime row as `bench`'s flags ask; bad values exit 2 before anything runs.
+fn realtime_spec(
+    spec: &mut crate::lab::perf::BenchSpec,
+    a: &args::BenchRealtimeArgs,
+) -> Result<(), CliError> {
+    let req = shared_types::sched::RtRequest {
+        priority: a.rt_priority,
+        mlockall: false,
+    };
+    req.check("--rt-priority").map_err(CliError::BadInput)?;
+    if let Some(n) = a.realtime_agents {
+        if !(1..=MAX_PROCESS_AGENTS).contains(&n) {
+            return Err(CliError::BadInput(format!(
+                "--realtime-agents {n} is not within 1 to {MAX_PROCESS_AGENTS}"
+            )));
+        }
+        spec.realtime_agents = n;
+    }
+    spec.realtime_rt_priority = a.rt_priority;
+    spec.realtime_record = a.realtime_record;
+    Ok(())
 }
 
 /// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder.

@@ -13,7 +13,7 @@
 
 use crate::run::run_dir::RunDir;
 use crate::run::summary::{Latency, latency};
-use crate::run::{Agents, RunPlan, Silent, Timing, run};
+use crate::run::{Agents, RecordRequest, RunPlan, Silent, Timing, run};
 use crate::scenario::{Overrides, Scenario};
 use crate::transport::{AgentLink, ProcessAgents, ProcessOptions, process_agent_limit};
 use serde::Serialize;
@@ -40,6 +40,10 @@ pub struct BenchSpec {
     /// (`world-server` itself).
     pub floor_bin: PathBuf,
     pub recorder_dir: PathBuf,
+    /// The realtime row's tick loop in SCHED_FIFO at this priority (agents stay normal).
+    pub realtime_rt_priority: Option<u8>,
+    /// The realtime row records its run (into `recorder_dir`, removed afterwards).
+    pub realtime_record: bool,
 }
 
 impl BenchSpec {
@@ -56,6 +60,8 @@ impl BenchSpec {
             agent_bin,
             floor_bin,
             recorder_dir,
+            realtime_rt_priority: None,
+            realtime_record: false,
         }
     }
 
@@ -73,6 +79,8 @@ impl BenchSpec {
             agent_bin,
             floor_bin,
             recorder_dir,
+            realtime_rt_priority: None,
+            realtime_record: false,
         }
     }
 }
@@ -118,6 +126,10 @@ pub struct RealtimeRow {
     pub overrun_share: f64,
     pub staleness_ticks: Latency,
     pub staleness_us: Latency,
+    /// The tick loop's scheduling: what was asked and granted.
+    pub rt_scheduling: shared_types::sched::RtGrant,
+    /// The run was recorded, as `world-server run` does by default.
+    pub recorded: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -236,10 +248,22 @@ fn project(
     seconds: f64,
     timing: Timing,
 ) -> Result<crate::run::summary::RunSummary, String> {
+    project_with(spec, n, seconds, timing, None)
+}
+
+/// A run of the bench's swarm of `n` agent processes, recorded if `record` says so.
+fn project_with(
+    spec: &BenchSpec,
+    n: usize,
+    seconds: f64,
+    timing: Timing,
+    record: Option<RecordRequest>,
+) -> Result<crate::run::summary::RunSummary, String> {
     let sc = swarm(n, seconds, 1)?;
     let plan = RunPlan {
         agents: Agents::Process(process_opts(spec, RunId::fresh(), false, n)),
         timing,
+        record,
         ..RunPlan::in_process(sc)
     };
     run(&plan, &mut Silent).map_err(|e| e.to_string())
@@ -378,24 +402,49 @@ fn at_scale(
     Ok((row, start))
 }
 
+/// The realtime row, in a thread of its own so that the real-time class asked for stays with
+/// it (SCHED_RESET_ON_FORK: the agents, the recorder and any thread it starts are normal).
 fn realtime_row(spec: &BenchSpec) -> Result<RealtimeRow, String> {
-    let rt = project(
-        spec,
-        spec.realtime_agents,
-        spec.realtime_seconds,
-        Timing::Realtime,
-    )?;
-    let st = rt
-        .staleness
-        .clone()
-        .ok_or("realtime runs report staleness")?;
-    Ok(RealtimeRow {
-        agents: spec.realtime_agents,
-        hz: 100.0,
-        seconds: spec.realtime_seconds,
-        overrun_share: rt.overrun_share,
-        staleness_ticks: st.ticks,
-        staleness_us: st.us,
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            let grant = shared_types::sched::apply(shared_types::sched::RtRequest {
+                priority: spec.realtime_rt_priority,
+                mlockall: false,
+            });
+            grant.warnings.iter().for_each(|w| eprintln!("bench: {w}"));
+            let mcap = spec
+                .recorder_dir
+                .join(format!("bench-realtime-{}.mcap", std::process::id()));
+            let record = spec.realtime_record.then(|| RecordRequest {
+                path: mcap.clone(),
+                recorder_bin: spec.agent_bin.with_file_name("recorder"),
+                options: recorder::RecordOptions {
+                    existing: recorder::Existing::Replace,
+                    ..recorder::RecordOptions::default()
+                },
+            });
+            let (n, secs) = (spec.realtime_agents, spec.realtime_seconds);
+            let rt = project_with(spec, n, secs, Timing::Realtime, record);
+            let _ = std::fs::remove_file(&mcap);
+            let _ = std::fs::remove_file(mcap.with_extension("layout.json"));
+            let rt = rt?;
+            let st = rt
+                .staleness
+                .clone()
+                .ok_or("realtime runs report staleness")?;
+            Ok(RealtimeRow {
+                agents: n,
+                hz: 100.0,
+                seconds: secs,
+                overrun_share: rt.overrun_share,
+                staleness_ticks: st.ticks,
+                staleness_us: st.us,
+                rt_scheduling: grant,
+                recorded: spec.realtime_record,
+            })
+        })
+        .join()
+        .map_err(|_| "the realtime row panicked".to_string())?
     })
 }
 
@@ -529,10 +578,19 @@ pub fn table(r: &BenchReport) -> String {
         );
         let _ = writeln!(
             s,
-            "| {} agents, {} Hz, {} s | {:.2}% ({}) | {:.0} / {:.0} ticks, {:.0} / {:.0} us |",
+            "| {} agents, {} Hz, {} s, {}, {} | {:.2}% ({}) | {:.0} / {:.0} ticks, {:.0} / {:.0} us |",
             rt.agents,
             rt.hz,
             rt.seconds,
+            match rt.rt_scheduling.granted_priority {
+                Some(p) => format!("SCHED_FIFO {p}"),
+                None => "normal priority".into(),
+            },
+            if rt.recorded {
+                "recorded"
+            } else {
+                "not recorded"
+            },
             100.0 * rt.overrun_share,
             if rt.overrun_share < 0.001 {
                 "met"
