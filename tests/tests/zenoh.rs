@@ -133,6 +133,32 @@ fn zenoh_flags_are_checked_before_a_run() {
             vec!["--transport", "zenoh", "--agents", "in-process"],
             "cannot go with --agents in-process",
         ),
+        (
+            vec![
+                "--transport",
+                "zenoh",
+                "--agents",
+                "external",
+                "--listen",
+                "tcp/127.0.0.1:7447",
+                "--spawn-skip",
+                "1",
+            ],
+            "--spawn-skip starts agents; with --agents external",
+        ),
+        (
+            vec![
+                "--transport",
+                "zenoh",
+                "--agents",
+                "external",
+                "--listen",
+                "tcp/127.0.0.1:7447",
+                "--agent-cmd",
+                "true",
+            ],
+            "--agent-cmd starts agents; with --agents external",
+        ),
     ] {
         let mut all = vec!["run", s(&sc), "--no-record", "--quiet"];
         all.extend_from_slice(&args);

@@ -147,6 +147,23 @@ fn agents(args: &RunArgs, n: usize) -> Result<Agents, CliError> {
 
 /// `--transport zenoh`: spawned agents connect to the listen endpoint on this host;
 /// external ones are waited for on `--listen`.
+/// Flags about starting agents mean nothing when the server starts none: refused, not ignored.
+fn refuse_spawn_flags(p: &super::args::ProcessArgs) -> Result<(), CliError> {
+    let given = [
+        ("--agent-cmd", p.agent_cmd.is_some()),
+        ("--agent-bin", p.agent_bin.is_some()),
+        ("--spawn-skip", !p.spawn_skip.is_empty()),
+        ("--restart-agents", p.restart_agents),
+    ];
+    match given.iter().find(|(_, on)| *on) {
+        Some((flag, _)) => Err(CliError::BadInput(format!(
+            "{flag} starts agents; with --agents external the server starts none (each \
+             robot's agent joins with robot-agent --connect)"
+        ))),
+        None => Ok(()),
+    }
+}
+
 fn zenoh_plan(args: &RunArgs, n: usize, external: bool) -> Result<Agents, CliError> {
     if !zenoh::AVAILABLE {
         return Err(CliError::BadInput(zenoh::MISSING.into()));
@@ -161,6 +178,9 @@ fn zenoh_plan(args: &RunArgs, n: usize, external: bool) -> Result<Agents, CliErr
         (None, false) => zenoh::free_loopback_endpoint().map_err(CliError::Failed)?,
     };
     zenoh::check_endpoint("--listen", &listen).map_err(CliError::BadInput)?;
+    if external {
+        refuse_spawn_flags(&args.process)?;
+    }
     let process = if external {
         let mut p = ProcessOptions::new(
             run_id(args.process.run_id.as_deref())?,
