@@ -12,7 +12,7 @@ use super::{AgentLink, LinkError, LinkEvent, LinkEventKind};
 use crate::run::run_dir;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::*;
-use shared_types::children::{self, Late};
+use shared_types::children;
 use shared_types::contract::{self, AgentEvent, AgentEventKind, Control, Ipc, ServerPorts, Side};
 use shared_types::services::RunId;
 use shared_types::{AgentConfig, Command, Sensing};
@@ -192,6 +192,9 @@ impl roster::Slot for Robot {
     }
     fn child(&mut self) -> &mut Option<Child> {
         &mut self.child
+    }
+    fn latest(&self) -> Option<Command> {
+        self.latest
     }
 }
 
@@ -571,19 +574,13 @@ impl Session {
     /// tick timeout; then looks for dead agents and lets restarted ones rejoin.
     fn lockstep_wait(
         &mut self,
-        mut pending: usize,
+        pending: usize,
         tick: u64,
         commands: &mut [Option<Command>],
     ) -> Result<(), LinkError> {
-        let deadline = Instant::now() + self.opts.tick_timeout;
-        while pending > 0 {
-            let now = Instant::now();
-            if now >= deadline {
-                break;
-            }
-            let got = self.collect(deadline - now, tick, commands)?;
-            pending = pending.saturating_sub(got);
-        }
+        let pending = roster::await_commands(pending, self.opts.tick_timeout, |left| {
+            self.collect(left, tick, commands)
+        })?;
         if pending > 0 {
             let restarted = self.check_liveness()?;
             if !restarted.is_empty() {
@@ -602,13 +599,7 @@ impl Session {
         commands: &mut [Option<Command>],
     ) -> Result<(), LinkError> {
         self.collect(Duration::ZERO, tick, &mut [])?;
-        for (r, c) in self.robots.iter().zip(commands.iter_mut()) {
-            *c = if r.state == State::Live {
-                r.latest
-            } else {
-                None
-            };
-        }
+        roster::latest_commands(&self.robots, commands);
         if self.last_liveness.elapsed() > Duration::from_millis(200) {
             self.last_liveness = Instant::now();
             self.check_liveness()?;
@@ -631,11 +622,7 @@ impl Drop for Session {
                 .ports
                 .send_control(&self.node, &self.opts.run, Control::stop());
         }
-        let running: Vec<Child> = self
-            .robots
-            .iter_mut()
-            .filter_map(|r| r.child.take())
-            .collect();
-        children::reap_all(running, stop_grace(self.robots.len()), Late::Kill);
+        let grace = stop_grace(self.robots.len());
+        roster::reap_spawned(&mut self.robots, grace);
     }
 }

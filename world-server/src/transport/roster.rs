@@ -2,7 +2,10 @@
 //! share: the agent's state, the process this server spawned for it, who has not joined.
 
 use super::LinkError;
+use shared_types::Command;
+use shared_types::children::{self, Late};
 use std::process::Child;
+use std::time::{Duration, Instant};
 
 /// Where one robot's agent stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -18,6 +21,44 @@ pub(super) trait Slot {
     fn state(&self) -> State;
     /// The agent process this server spawned for the robot (none for agents started elsewhere).
     fn child(&mut self) -> &mut Option<Child>;
+    /// Realtime: the newest command its agent sent.
+    fn latest(&self) -> Option<Command>;
+}
+
+/// Realtime: each robot's newest command while its agent is live, none otherwise.
+pub(super) fn latest_commands<S: Slot>(robots: &[S], commands: &mut [Option<Command>]) {
+    for (r, c) in robots.iter().zip(commands.iter_mut()) {
+        *c = if r.state() == State::Live {
+            r.latest()
+        } else {
+            None
+        };
+    }
+}
+
+/// Lockstep: hands `receive` what is left of `timeout` until `pending` commands arrived
+/// (`receive` says how many each call took) or the time is up; returns how many are missing.
+pub(super) fn await_commands(
+    mut pending: usize,
+    timeout: Duration,
+    mut receive: impl FnMut(Duration) -> Result<usize, LinkError>,
+) -> Result<usize, LinkError> {
+    let deadline = Instant::now() + timeout;
+    while pending > 0 {
+        let now = Instant::now();
+        if now >= deadline {
+            break;
+        }
+        pending = pending.saturating_sub(receive(deadline - now)?);
+    }
+    Ok(pending)
+}
+
+/// Reaps every agent process this server spawned within one shared `grace` (SIGKILL for
+/// any still running after it).
+pub(super) fn reap_spawned<S: Slot>(robots: &mut [S], grace: Duration) {
+    let running: Vec<Child> = robots.iter_mut().filter_map(|r| r.child().take()).collect();
+    children::reap_all(running, grace, Late::Kill);
 }
 
 /// Fails with the first spawned agent that exited before it joined (it never will).
@@ -63,6 +104,9 @@ mod tests {
         }
         fn child(&mut self) -> &mut Option<Child> {
             &mut self.1
+        }
+        fn latest(&self) -> Option<Command> {
+            None
         }
     }
 

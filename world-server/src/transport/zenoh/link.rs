@@ -5,7 +5,7 @@ use super::session::{Declared, Incoming};
 use crate::transport::process::{forward_stderr, stop_grace};
 use crate::transport::roster::{self, State};
 use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind};
-use shared_types::children::{self, Late};
+use shared_types::children;
 use shared_types::wire;
 use shared_types::{AgentConfig, Command, Sensing};
 use std::process::{Child, Stdio};
@@ -35,6 +35,9 @@ impl roster::Slot for Robot {
     }
     fn child(&mut self) -> &mut Option<Child> {
         &mut self.child
+    }
+    fn latest(&self) -> Option<Command> {
+        self.latest
     }
 }
 
@@ -297,18 +300,13 @@ impl ZenohAgents {
     /// agents rejoin before the next tick.
     fn lockstep_wait(
         &mut self,
-        mut pending: usize,
+        pending: usize,
         tick: u64,
         commands: &mut [Option<Command>],
     ) -> Result<(), LinkError> {
-        let deadline = Instant::now() + self.opts.process.tick_timeout;
-        while pending > 0 {
-            let now = Instant::now();
-            if now >= deadline {
-                break;
-            }
-            pending = pending.saturating_sub(self.receive(deadline - now, tick, commands)?);
-        }
+        roster::await_commands(pending, self.opts.process.tick_timeout, |left| {
+            self.receive(left, tick, commands)
+        })?;
         let rejoining = self
             .robots
             .iter()
@@ -327,13 +325,7 @@ impl ZenohAgents {
         while let Ok(m) = self.rx.try_recv() {
             self.handle(m, tick, &mut []);
         }
-        for (r, c) in self.robots.iter().zip(commands.iter_mut()) {
-            *c = if r.state == State::Live {
-                r.latest
-            } else {
-                None
-            };
-        }
+        roster::latest_commands(&self.robots, commands);
         Ok(())
     }
 }
@@ -363,12 +355,7 @@ impl Drop for ZenohAgents {
         }
         let grace = stop_grace(self.robots.len());
         let deadline = Instant::now() + grace;
-        let running: Vec<Child> = self
-            .robots
-            .iter_mut()
-            .filter_map(|r| r.child.take())
-            .collect();
-        children::reap_all(running, grace, Late::Kill);
+        roster::reap_spawned(&mut self.robots, grace);
         while self.robots.iter().any(|r| r.state == State::Live) {
             let now = Instant::now();
             if now >= deadline {
