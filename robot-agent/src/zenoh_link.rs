@@ -55,19 +55,28 @@ fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> AgentError
 /// A client of `connect` only: no scouting, no gossip; it gives up on the server after
 /// `timeout` instead of retrying for ever.
 fn config(connect: &str, timeout: Duration) -> Result<zenoh::Config, AgentError> {
-    let mut c = zenoh::Config::default();
-    let entries = [
+    config_with(&[
         ("mode", "\"client\"".to_string()),
         ("connect/endpoints", format!("[\"{connect}\"]")),
         ("connect/timeout_ms", timeout.as_millis().to_string()),
         ("connect/exit_on_failure", "true".to_string()),
         ("listen/endpoints", "[]".to_string()),
+    ])
+    .map_err(|(key, e)| zerr(format!("zenoh configuration {key}"))(e))
+}
+
+/// Zenoh's defaults with `entries` (key, JSON5 value) set, and scouting (multicast and
+/// gossip) off, so server and agents meet only at the endpoints given. The server's
+/// router uses it too. A refused entry comes back with its key.
+pub fn config_with(entries: &[(&str, String)]) -> Result<zenoh::Config, (String, zenoh::Error)> {
+    let mut c = zenoh::Config::default();
+    let scouting_off = [
         ("scouting/multicast/enabled", "false".to_string()),
         ("scouting/gossip/enabled", "false".to_string()),
     ];
-    for (key, value) in entries {
-        c.insert_json5(key, &value)
-            .map_err(zerr(format!("zenoh configuration {key}")))?;
+    for (key, value) in entries.iter().chain(scouting_off.iter()) {
+        c.insert_json5(key, value)
+            .map_err(|e| (key.to_string(), e))?;
     }
     Ok(c)
 }

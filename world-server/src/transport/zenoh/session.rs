@@ -46,19 +46,12 @@ fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> LinkError 
 /// A router that listens on `listen` only: no multicast scouting, no gossip, no outgoing
 /// connections, so it meets exactly the agents that connect to it.
 fn config(listen: &str) -> Result<zenoh::Config, LinkError> {
-    let mut c = zenoh::Config::default();
-    let entries = [
+    robot_agent::zenoh_link::config_with(&[
         ("mode", "\"router\"".to_string()),
         ("listen/endpoints", format!("[\"{listen}\"]")),
         ("connect/endpoints", "[]".to_string()),
-        ("scouting/multicast/enabled", "false".to_string()),
-        ("scouting/gossip/enabled", "false".to_string()),
-    ];
-    for (key, value) in entries {
-        c.insert_json5(key, &value)
-            .map_err(zerr(format!("zenoh configuration {key}")))?;
-    }
-    Ok(c)
+    ])
+    .map_err(|(key, e)| zerr(format!("zenoh configuration {key}"))(e))
 }
 
 impl Declared {
