@@ -3,17 +3,21 @@
 
 use rendezvous_tests::{Scratch, bin};
 use serde_json::Value;
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 #[test]
 fn a_quick_bench_reports_every_measurement() {
     let dir = Scratch::new("bench");
     let json = dir.path("bench.json");
-    let o = Command::new(bin("world-server"))
+    let child = Command::new(bin("world-server"))
         .args(["bench", "--quick", "--json", json.to_str().unwrap()])
         .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap();
+    let bench_pid = child.id();
+    let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout);
     for head in [
@@ -22,6 +26,7 @@ fn a_quick_bench_reports_every_measurement() {
         "| realtime |",
         "| in-process |",
         "| recorder |",
+        "| lockstep, agents over zenoh |",
     ] {
         assert!(table.contains(head), "{head} missing:\n{table}");
     }
@@ -63,6 +68,28 @@ fn a_quick_bench_reports_every_measurement() {
     assert!(rt["staleness_us"]["p50"].as_f64().unwrap() >= 0.0);
     assert!(r["inprocess"][0]["ticks_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(r["recorder"]["frames"], 50);
+    // Zenoh at the largest quick size: loopback and across a veth pair (CI runs as root),
+    // each with its ratio to iceoryx2 measured in the same invocation.
+    let zenoh = r["zenoh"].as_array().unwrap();
+    assert_eq!(zenoh.len(), 1, "{zenoh:?}");
+    assert_eq!(zenoh[0]["agents"], 4);
+    assert!(r["zenoh_veth_note"].is_null(), "{}", r["zenoh_veth_note"]);
+    for k in ["zenoh_us", "iceoryx2_us", "veth_us"] {
+        assert!(
+            zenoh[0][k]["p50"].as_f64().unwrap() > 0.0,
+            "{k}: {}",
+            zenoh[0]
+        );
+    }
+    for k in ["ratio_p50", "veth_ratio_p50", "veth_ratio_p99"] {
+        assert!(zenoh[0][k].as_f64().unwrap() > 0.0, "{k}: {}", zenoh[0]);
+    }
+    let namespaces = Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let ours = format!("rdvn-{bench_pid}-");
+    assert!(
+        !String::from_utf8_lossy(&namespaces.stdout).contains(&ours),
+        "the bench's namespaces are removed"
+    );
     assert!(r["recorder"]["bytes_per_robot_frame"].as_f64().unwrap() > 0.0);
     // Nothing of the bench's runs is left behind.
     let left: Vec<_> = std::fs::read_dir(dir.path("runs"))
@@ -94,7 +121,13 @@ fn the_realtime_row_runs_as_its_flags_ask() {
     let json = dir.path("bench.json");
     let o = Command::new(bin("world-server"))
         .args(["bench", "--quick", "--ns", "1", "--realtime-agents", "2"])
-        .args(["--rt-priority", "10", "--realtime-record", "--json"])
+        .args([
+            "--rt-priority",
+            "10",
+            "--realtime-record",
+            "--no-veth",
+            "--json",
+        ])
         .arg(&json)
         .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
         .env("TMPDIR", &dir.0)
@@ -102,6 +135,8 @@ fn the_realtime_row_runs_as_its_flags_ask() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(r["zenoh"][0]["veth_us"].is_null());
+    assert!(r["zenoh_veth_note"].as_str().unwrap().contains("--no-veth"));
     let rt = &r["realtime"];
     assert_eq!(rt["agents"], 2);
     assert_eq!(rt["recorded"], true);

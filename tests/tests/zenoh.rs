@@ -8,6 +8,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
+use world_server::lab::netns::{NetnsPair, SERVER_IP};
 
 /// A server's runs folder of its own, so parallel tests never meet.
 struct Runs(Scratch);
@@ -209,77 +210,12 @@ fn free_port() -> u16 {
     l.local_addr().unwrap().port()
 }
 
-/// Two network namespaces joined by a veth pair, `10.77.X.1` (server side, `a`) and
-/// `10.77.X.2` (agents, `b`); removed on drop, even when the test fails.
-struct NetnsPair {
-    a: String,
-    b: String,
-    server_ip: String,
-}
-
-fn ip(args: &[&str]) -> Result<(), String> {
-    let o = Command::new("ip")
-        .args(args)
-        .output()
-        .map_err(|e| format!("ip {args:?}: {e}"))?;
-    if o.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "ip {}: {}",
-            args.join(" "),
-            String::from_utf8_lossy(&o.stderr).trim()
-        ))
-    }
-}
-
-impl NetnsPair {
-    fn new(tag: &str) -> Self {
-        let pid = std::process::id();
-        let x = pid % 250 + 1;
-        let me = Self {
-            a: format!("rdvz-{pid}-{tag}a"),
-            b: format!("rdvz-{pid}-{tag}b"),
-            server_ip: format!("10.77.{x}.1"),
-        };
-        if let Err(e) = me.set_up(pid, x, tag) {
-            panic!(
-                "this test needs network namespaces (`ip netns`, as root) and they are \
-                 unavailable here: {e}"
-            );
-        }
-        me
-    }
-
-    fn set_up(&self, pid: u32, x: u32, tag: &str) -> Result<(), String> {
-        ip(&["netns", "add", &self.a])?;
-        ip(&["netns", "add", &self.b])?;
-        let (va, vb) = (format!("rz{pid}{tag}a"), format!("rz{pid}{tag}b"));
-        ip(&[
-            "link", "add", &va, "netns", &self.a, "type", "veth", "peer", "name", &vb, "netns",
-            &self.b,
-        ])?;
-        let b_ip = format!("10.77.{x}.2/24");
-        let a_ip = format!("{}/24", self.server_ip);
-        for (ns, dev, addr) in [(&self.a, &va, &a_ip), (&self.b, &vb, &b_ip)] {
-            ip(&["-n", ns, "addr", "add", addr, "dev", dev])?;
-            ip(&["-n", ns, "link", "set", dev, "up"])?;
-            ip(&["-n", ns, "link", "set", "lo", "up"])?;
-        }
-        Ok(())
-    }
-
-    fn exec(&self, ns: &str) -> [String; 4] {
-        ["ip".into(), "netns".into(), "exec".into(), ns.into()]
-    }
-}
-
-impl Drop for NetnsPair {
-    fn drop(&mut self) {
-        // Deleting a namespace deletes its end of the veth pair, and so the pair.
-        let _ = ip(&["netns", "del", &self.a]);
-        let _ = ip(&["netns", "del", &self.b]);
-    }
+/// The pair of namespaces of `world_server::lab::netns` (removed on drop, even when the
+/// test fails), or a failure that says what is missing.
+fn netns_pair() -> NetnsPair {
+    NetnsPair::create().unwrap_or_else(|e| {
+        panic!("this test needs network namespaces (`ip netns`, as root) and they are unavailable here: {e}")
+    })
 }
 
 /// Processes of a test, killed on drop (a failing test leaves none behind).
@@ -297,7 +233,7 @@ impl Drop for Procs {
 
 /// `robot-agent --connect ... --id K` inside namespace `ns`.
 fn agent(net: &NetnsPair, endpoint: &str, run: &str, k: usize) -> Child {
-    let ex = net.exec(&net.b);
+    let ex = NetnsPair::exec(&net.agents);
     Command::new(&ex[0])
         .args(&ex[1..])
         .arg(bin("robot-agent"))
@@ -317,10 +253,10 @@ fn server_in_a(
     extra: &[&str],
 ) -> (Child, PathBuf, String) {
     let port = 7447 + (std::process::id() % 1000) as u16;
-    let listen = format!("tcp/{}:{port}", net.server_ip);
+    let listen = format!("tcp/{SERVER_IP}:{port}");
     let out = runs.out(&format!("{run_id}.json"));
     let sc = scenario_path(name);
-    let ex = net.exec(&net.a);
+    let ex = NetnsPair::exec(&net.server);
     let pre: Vec<&str> = ex.iter().map(String::as_str).collect();
     let mut args = vec![
         "run",
@@ -351,7 +287,7 @@ fn server_in_a(
 
 #[test]
 fn across_a_veth_pair_agents_give_the_same_digest_and_rejoin() {
-    let net = NetnsPair::new("v");
+    let net = netns_pair();
     let runs = Runs::new("zen-netns");
     let pid = std::process::id();
 

@@ -70,6 +70,10 @@ pub enum Command {
         /// at what the open-file limit allows; with --quick 1,4].
         #[arg(long, value_delimiter = ',')]
         ns: Option<Vec<usize>>,
+        /// Leave out the Zenoh column across a veth pair (two network namespaces; it needs
+        /// root and `ip netns`, and without them is left out with a note).
+        #[arg(long)]
+        no_veth: bool,
         /// How the realtime row runs (agents, real-time scheduling, recording).
         #[command(flatten)]
         realtime: BenchRealtimeArgs,
@@ -85,7 +89,8 @@ pub enum Command {
         index: usize,
     },
     /// Remove the shared memory and run folders that crashed runs left behind (runs of live
-    /// servers are left alone).
+    /// servers are left alone), and the shared memory and network namespaces of a killed
+    /// `bench`.
     Clean,
     /// Validate a scenario and print what it contains, without running it.
     Check {
@@ -183,7 +188,8 @@ pub struct RunArgs {
     /// Write the run summary as JSON to this file.
     #[arg(long)]
     pub summary: Option<PathBuf>,
-    /// No progress bar and no table.
+    /// No progress bar and no table (errors, and with `--live` the address it serves on,
+    /// are still printed: that line is how a viewer finds a free port's run).
     #[arg(long)]
     pub quiet: bool,
     /// End the run early: once every robot is in (consensus), or once the swarm has been at

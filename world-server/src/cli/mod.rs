@@ -35,8 +35,9 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             json,
             quick,
             ns,
+            no_veth,
             realtime,
-        } => bench(json.as_deref(), quick, ns, &realtime),
+        } => bench(json.as_deref(), quick, ns, no_veth, &realtime),
         Command::FloorAgent {
             floor,
             agents,
@@ -250,6 +251,7 @@ pub fn bench(
     json: Option<&Path>,
     quick: bool,
     ns: Option<Vec<usize>>,
+    no_veth: bool,
     realtime: &args::BenchRealtimeArgs,
 ) -> Result<u8, CliError> {
     use crate::lab::perf::{BenchSpec, check_agent_counts, run_bench, table};
@@ -274,6 +276,7 @@ pub fn bench(
     if let Some(ns) = ns {
         spec.agents = ns;
     }
+    spec.veth = !no_veth;
     realtime_spec(&mut spec, realtime)?;
     run_dir::sweep_stale();
     let report = run_bench(&spec, true).map_err(CliError::Failed)?;
@@ -308,17 +311,35 @@ fn realtime_spec(
     Ok(())
 }
 
-/// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder.
+/// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder,
+/// the floors of a killed bench, and the network namespaces of a killed bench or test.
 pub fn clean() -> Result<u8, CliError> {
     let swept = run_dir::sweep_stale();
-    if swept.runs.is_empty() {
-        println!("nothing to clean in {}", services::runs_dir().display());
-    } else {
+    let floors = crate::lab::floor::sweep_stale();
+    let (namespaces, kept) = crate::lab::netns::sweep_stale();
+    if !swept.runs.is_empty() {
         println!(
             "removed {} stale run(s) ({} shared-memory files): {}",
             swept.runs.len(),
             swept.shm_files,
             swept.runs.join(", ")
+        );
+    }
+    for (what, names) in [
+        ("bench floor(s)", &floors),
+        ("network namespace(s)", &namespaces),
+    ] {
+        if !names.is_empty() {
+            println!("removed {} {what}: {}", names.len(), names.join(", "));
+        }
+    }
+    if swept.runs.is_empty() && floors.is_empty() && namespaces.is_empty() {
+        println!("nothing to clean in {}", services::runs_dir().display());
+    }
+    if !kept.is_empty() {
+        eprintln!(
+            "warning: could not remove network namespace(s) {} (they need root)",
+            kept.join(", ")
         );
     }
     Ok(0)

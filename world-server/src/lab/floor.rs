@@ -18,6 +18,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use shared_types::services::process_alive;
 use std::path::{Path as StdPath, PathBuf};
 use std::process::{Child, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -106,6 +107,39 @@ impl FloorId {
         }
         left
     }
+}
+
+/// Removes the floors whose bench process is gone (a bench killed mid-floor): every
+/// `rdvfl-<pid>-<k>` root and `rdvfl_<pid>_<k>_*` object with a dead `<pid>` (hex).
+/// Returns the floor ids removed.
+pub fn sweep_stale() -> Vec<String> {
+    let mut ids: Vec<FloorId> = Vec::new();
+    for e in shm_entries("rdvfl") {
+        let name = e.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        if let Some(id) = floor_of(name).filter(|id| !ids.contains(id)) {
+            ids.push(id);
+        }
+    }
+    ids.retain(|id| creator(id).is_some_and(|pid| !process_alive(pid)));
+    for id in &ids {
+        id.remove();
+    }
+    ids.into_iter().map(|id| id.0).collect()
+}
+
+/// The floor a `/dev/shm` name belongs to: `rdvfl-<pid>-<k>` or `rdvfl_<pid>_<k>_...`.
+fn floor_of(name: &str) -> Option<FloorId> {
+    let rest = name
+        .strip_prefix("rdvfl-")
+        .or_else(|| name.strip_prefix("rdvfl_"))?;
+    let mut parts = rest.split(['-', '_']);
+    let (pid, k) = (parts.next()?, parts.next()?);
+    FloorId::parse(&format!("{pid}-{k}")).ok()
+}
+
+/// The pid (hex, the id's first part) of the process that made the floor.
+fn creator(id: &FloorId) -> Option<u32> {
+    u32::from_str_radix(id.0.split('-').next()?, 16).ok()
 }
 
 /// `/dev/shm` where it exists (a memory file system on Linux), else the temp dir.
@@ -370,4 +404,20 @@ fn measure_in(id: &FloorId, bin: &StdPath, n: usize, rounds: u64) -> Result<Floo
         round_us: latency(&mut samples),
         teardown_s: t.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shm_names_give_back_their_floor_and_its_creator() {
+        let id = FloorId::parse("1f2a-3").unwrap();
+        assert_eq!(floor_of("rdvfl-1f2a-3"), Some(id.clone()));
+        assert_eq!(floor_of("rdvfl_1f2a_3_iox2_abc.data"), Some(id.clone()));
+        assert_eq!(floor_of(&id.prefix()), Some(id.clone()));
+        assert_eq!(creator(&id), Some(0x1f2a));
+        assert_eq!(floor_of("rdv_run_x"), None);
+        assert_eq!(floor_of("rdvfl-zz-1"), None);
+    }
 }

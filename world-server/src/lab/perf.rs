@@ -36,14 +36,16 @@ pub struct BenchSpec {
     pub recorder_robots: usize,
     pub recorder_frames: u64,
     pub agent_bin: PathBuf,
-    /// The executable whose hidden `floor-agent` subcommand is the floor's agent
-    /// (`world-server` itself).
+    /// `world-server` itself: its hidden `floor-agent` subcommand is the floor's agent, and
+    /// its `run` the server of the veth row (started inside a network namespace).
     pub floor_bin: PathBuf,
     pub recorder_dir: PathBuf,
     /// The realtime row's tick loop in SCHED_FIFO at this priority (agents stay normal).
     pub realtime_rt_priority: Option<u8>,
     /// The realtime row records its run (into `recorder_dir`, removed afterwards).
     pub realtime_record: bool,
+    /// Measure Zenoh across a veth pair too (needs root and `ip netns`).
+    pub veth: bool,
 }
 
 impl BenchSpec {
@@ -62,6 +64,7 @@ impl BenchSpec {
             recorder_dir,
             realtime_rt_priority: None,
             realtime_record: false,
+            veth: true,
         }
     }
 
@@ -81,6 +84,7 @@ impl BenchSpec {
             recorder_dir,
             realtime_rt_priority: None,
             realtime_record: false,
+            veth: true,
         }
     }
 }
@@ -159,24 +163,34 @@ pub struct BenchReport {
     pub realtime: Option<RealtimeRow>,
     pub inprocess: Vec<ThroughputRow>,
     pub recorder: Option<RecorderRow>,
-    /// Lockstep over Zenoh against iceoryx2 (`perf_zenoh`).
+    /// Lockstep over Zenoh (loopback and across a veth pair) against iceoryx2 (`perf_zenoh`).
     pub zenoh: Vec<super::perf_zenoh::ZenohRow>,
+    /// Why the veth column is empty, when it is (no root, no `ip netns`, `--no-veth`).
+    pub zenoh_veth_note: Option<String>,
 }
 
 /// A swarm of `n` robots spread over a world sized for them, one obstacle in the middle.
 pub fn swarm(n: usize, duration: f64, seed: u64) -> Result<Scenario, String> {
+    Scenario::parse(
+        &swarm_toml(n, duration, seed),
+        Path::new("bench.toml"),
+        &Overrides::default(),
+    )
+    .map_err(|e| e.to_string())
+}
+
+/// The scenario file of [`swarm`] (for runs the bench starts as a separate process).
+pub fn swarm_toml(n: usize, duration: f64, seed: u64) -> String {
     let side = ((n as f64 * 16.0).sqrt()).max(60.0).ceil();
     let c = side / 2.0;
-    let text = format!(
+    format!(
         "name = \"bench-{n}\"\n[world]\nbounds = [[0.0, 0.0], [{side:?}, {side:?}]]\ndt = 0.01\nduration = {duration:?}\nseed = {seed}\n\
          [robots]\nradius = 0.5\nsafe_distance = 2.0\nsensing_range = 4.0\nmax_speed = 3.0\n[robots.random]\ncount = {n}\nregion = [[1.0, 1.0], [{hi:?}, {hi:?}]]\n\
          [rendezvous]\npoint = [{c:?}, {c:?}]\n[controller]\nkind = \"modified-nsb\"\ncirculation = \"clockwise\"\n\
          [[obstacles]]\nkind = \"circle\"\ncenter = [{q:?}, {q:?}]\nradius = 3.0\n",
         hi = side - 1.0,
         q = c * 0.5,
-    );
-    Scenario::parse(&text, Path::new("bench.toml"), &Overrides::default())
-        .map_err(|e| e.to_string())
+    )
 }
 
 fn process_opts(spec: &BenchSpec, run: RunId, echo: bool, n: usize) -> ProcessOptions {
@@ -493,7 +507,8 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         realtime,
         inprocess,
         recorder,
-        zenoh,
+        zenoh: zenoh.rows,
+        zenoh_veth_note: zenoh.veth_note,
     })
 }
 
@@ -570,7 +585,10 @@ pub fn table(r: &BenchReport) -> String {
     s.push('\n');
     lockstep_table(&mut s, r);
     startup_table(&mut s, r);
-    s.push_str(&super::perf_zenoh::table(&r.zenoh));
+    s.push_str(&super::perf_zenoh::table(
+        &r.zenoh,
+        r.zenoh_veth_note.as_deref(),
+    ));
     if let Some(rt) = &r.realtime {
         let _ = writeln!(
             s,

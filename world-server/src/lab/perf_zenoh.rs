@@ -2,6 +2,7 @@
 //! the same run over iceoryx2 measured in the same invocation. Without the cargo feature
 //! `zenoh` the rows are left out and the table says so.
 
+use super::netns::NetnsPair;
 use super::perf::{BenchSpec, swarm};
 use crate::run::summary::Latency;
 use serde::Serialize;
@@ -16,6 +17,19 @@ pub struct ZenohRow {
     /// zenoh p50 / iceoryx2 p50, and the same for p99.
     pub ratio_p50: f64,
     pub ratio_p99: f64,
+    /// Zenoh with the server and its agents in two network namespaces joined by a veth
+    /// pair (`perf_veth`); `None` where namespaces cannot be made (the report says why).
+    pub veth_us: Option<Latency>,
+    /// veth p50 / iceoryx2 p50, and the same for p99.
+    pub veth_ratio_p50: Option<f64>,
+    pub veth_ratio_p99: Option<f64>,
+}
+
+/// The Zenoh section: its rows, and why the veth column is empty when it is.
+#[derive(Debug, Clone, Default)]
+pub struct ZenohSection {
+    pub rows: Vec<ZenohRow>,
+    pub veth_note: Option<String>,
 }
 
 /// The sizes measured: 16 and 64 agents when the spec has them, else its largest (quick).
@@ -33,11 +47,20 @@ fn sizes(spec: &BenchSpec) -> Vec<usize> {
     }
 }
 
-/// The rows, or none in a build without Zenoh.
-pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<Vec<ZenohRow>, String> {
-    if !crate::transport::zenoh::AVAILABLE {
-        return Ok(Vec::new());
+/// The namespaces of the veth column, or why there are none.
+fn veth_pair(spec: &BenchSpec) -> Result<NetnsPair, String> {
+    if !spec.veth {
+        return Err("left out (--no-veth)".into());
     }
+    NetnsPair::create()
+}
+
+/// The rows, or none in a build without Zenoh.
+pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<ZenohSection, String> {
+    if !crate::transport::zenoh::AVAILABLE {
+        return Ok(ZenohSection::default());
+    }
+    let pair = veth_pair(spec);
     let mut rows = Vec::new();
     for n in sizes(spec) {
         let seconds = spec.lockstep_ticks as f64 * 0.01;
@@ -45,15 +68,30 @@ pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<Vec<ZenohRow>, Str
         let iox = measure(spec, n, seconds, false)?;
         say(format!("lockstep over zenoh, {n} agents: zenoh"));
         let zen = measure(spec, n, seconds, true)?;
+        let veth = match &pair {
+            Ok(p) => {
+                say(format!(
+                    "lockstep over zenoh, {n} agents: across a veth pair"
+                ));
+                Some(super::perf_veth::measure(spec, p, n, seconds)?)
+            }
+            Err(_) => None,
+        };
         rows.push(ZenohRow {
             agents: n,
             ratio_p50: zen.p50 / iox.p50.max(1e-9),
             ratio_p99: zen.p99 / iox.p99.max(1e-9),
+            veth_ratio_p50: veth.as_ref().map(|v| v.p50 / iox.p50.max(1e-9)),
+            veth_ratio_p99: veth.as_ref().map(|v| v.p99 / iox.p99.max(1e-9)),
+            veth_us: veth,
             zenoh_us: zen,
             iceoryx2_us: iox,
         });
     }
-    Ok(rows)
+    Ok(ZenohSection {
+        rows,
+        veth_note: pair.err(),
+    })
 }
 
 /// The tick latency of a lockstep process run of `n` agents, over Zenoh or iceoryx2.
@@ -92,7 +130,7 @@ fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Late
 }
 
 /// The table's Zenoh section.
-pub fn table(rows: &[ZenohRow]) -> String {
+pub fn table(rows: &[ZenohRow], veth_note: Option<&str>) -> String {
     let mut s = String::new();
     if !crate::transport::zenoh::AVAILABLE {
         s.push_str("\nlockstep over zenoh: not measured (this build has no Zenoh; rebuild with --features world-server/zenoh)\n");
@@ -100,12 +138,19 @@ pub fn table(rows: &[ZenohRow]) -> String {
     }
     let _ = writeln!(
         s,
-        "\n| lockstep, agents over zenoh (loopback TCP) | zenoh p50 / p99 | iceoryx2 p50 / p99 | ratio p50 / p99 |\n|---|---|---|---|"
+        "\n| lockstep, agents over zenoh | loopback p50 / p99 | veth pair p50 / p99 | iceoryx2 p50 / p99 | loopback / iceoryx2 p50 / p99 | veth / iceoryx2 p50 / p99 |\n|---|---|---|---|---|---|"
     );
     for r in rows {
+        let (veth, veth_ratio) = match (&r.veth_us, r.veth_ratio_p50, r.veth_ratio_p99) {
+            (Some(v), Some(a), Some(b)) => (
+                format!("{:.0} / {:.0} us", v.p50, v.p99),
+                format!("{a:.2} / {b:.2}"),
+            ),
+            _ => ("-".to_string(), "-".to_string()),
+        };
         let _ = writeln!(
             s,
-            "| {} | {:.0} / {:.0} us | {:.0} / {:.0} us | {:.2} / {:.2} |",
+            "| {} | {:.0} / {:.0} us | {veth} | {:.0} / {:.0} us | {:.2} / {:.2} | {veth_ratio} |",
             r.agents,
             r.zenoh_us.p50,
             r.zenoh_us.p99,
@@ -114,6 +159,9 @@ pub fn table(rows: &[ZenohRow]) -> String {
             r.ratio_p50,
             r.ratio_p99
         );
+    }
+    if let Some(why) = veth_note {
+        let _ = writeln!(s, "\nveth pair: not measured: {why}");
     }
     s
 }
