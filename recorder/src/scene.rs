@@ -86,67 +86,86 @@ fn ring(c: Point2, r: f64, n: usize) -> Vec<Point3> {
 /// `/world/static`: obstacles (concave polygons triangulated, with an outline), the
 /// rendezvous point and its reach radius.
 pub fn static_world(info: &WorldInfo, ts: Timestamp) -> SceneUpdate {
+    let mut entities: Vec<SceneEntity> = info
+        .obstacles
+        .iter()
+        .enumerate()
+        .map(|(i, o)| obstacle(i, o, ts))
+        .collect();
+    entities.push(rendezvous(info, ts));
+    replace_all(ts, entities)
+}
+
+/// Obstacle `i`: a cylinder, a rotated cube, or a triangulated polygon with its outline.
+fn obstacle(i: usize, o: &ObstacleInfo, ts: Timestamp) -> SceneEntity {
     let grey = rgba(0.55, 0.75, 0.55, 0.9);
-    let mut entities = Vec::new();
-    for (i, o) in info.obstacles.iter().enumerate() {
-        let mut e = entity(String::new(), ts);
-        match o {
-            ObstacleInfo::Circle { center, radius } => {
-                e.id = format!("obstacle/circle/{i}");
-                e.cylinders.push(CylinderPrimitive {
-                    pose: Some(pose(center[0], center[1], 0.5, 0.0)),
-                    size: Some(Vector3 {
-                        x: 2.0 * radius,
-                        y: 2.0 * radius,
-                        z: 1.0,
-                    }),
-                    bottom_scale: 1.0,
-                    top_scale: 1.0,
-                    color: Some(grey),
-                });
-            }
-            ObstacleInfo::Rectangle { min, max, angle } => {
-                e.id = format!("obstacle/rect/{i}");
-                e.cubes.push(CubePrimitive {
-                    pose: Some(pose(
-                        (min[0] + max[0]) / 2.0,
-                        (min[1] + max[1]) / 2.0,
-                        0.5,
-                        *angle,
-                    )),
-                    size: Some(Vector3 {
-                        x: max[0] - min[0],
-                        y: max[1] - min[1],
-                        z: 1.0,
-                    }),
-                    color: Some(grey),
-                });
-            }
-            ObstacleInfo::Polygon { points } => {
-                e.id = format!("obstacle/poly/{i}");
-                let tris = triangulate(points);
-                e.triangles.push(TriangleListPrimitive {
-                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                    points: tris
-                        .iter()
-                        .flatten()
-                        .map(|&k| p3(points[k][0], points[k][1], 0.5))
-                        .collect(),
-                    color: Some(grey),
-                    ..Default::default()
-                });
-                e.lines.push(LinePrimitive {
-                    r#type: 1,
-                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                    thickness: 0.15,
-                    points: points.iter().map(|p| p3(p[0], p[1], 0.55)).collect(),
-                    color: Some(rgba(0.2, 0.4, 0.2, 1.0)),
-                    ..Default::default()
-                });
-            }
+    let mut e = entity(String::new(), ts);
+    match o {
+        ObstacleInfo::Circle { center, radius } => {
+            e.id = format!("obstacle/circle/{i}");
+            e.cylinders.push(CylinderPrimitive {
+                pose: Some(pose(center[0], center[1], 0.5, 0.0)),
+                size: Some(Vector3 {
+                    x: 2.0 * radius,
+                    y: 2.0 * radius,
+                    z: 1.0,
+                }),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: Some(grey),
+            });
         }
-        entities.push(e);
+        ObstacleInfo::Rectangle { min, max, angle } => {
+            e.id = format!("obstacle/rect/{i}");
+            e.cubes.push(CubePrimitive {
+                pose: Some(pose(
+                    (min[0] + max[0]) / 2.0,
+                    (min[1] + max[1]) / 2.0,
+                    0.5,
+                    *angle,
+                )),
+                size: Some(Vector3 {
+                    x: max[0] - min[0],
+                    y: max[1] - min[1],
+                    z: 1.0,
+                }),
+                color: Some(grey),
+            });
+        }
+        ObstacleInfo::Polygon { points } => {
+            e.id = format!("obstacle/poly/{i}");
+            polygon(&mut e, points, grey);
+        }
     }
+    e
+}
+
+/// A polygon as triangles (ear clipping, so concave shapes fill correctly) and an outline.
+fn polygon(e: &mut SceneEntity, points: &[[f64; 2]], fill: Color) {
+    let tris = triangulate(points);
+    e.triangles.push(TriangleListPrimitive {
+        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+        points: tris
+            .iter()
+            .flatten()
+            .map(|&k| p3(points[k][0], points[k][1], 0.5))
+            .collect(),
+        color: Some(fill),
+        ..Default::default()
+    });
+    e.lines.push(LinePrimitive {
+        r#type: 1,
+        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+        thickness: 0.15,
+        points: points.iter().map(|p| p3(p[0], p[1], 0.55)).collect(),
+        color: Some(rgba(0.2, 0.4, 0.2, 1.0)),
+        ..Default::default()
+    });
+}
+
+/// The rendezvous point: a disc, its reach radius as a ring, and a label.
+fn rendezvous(info: &WorldInfo, ts: Timestamp) -> SceneEntity {
+    let purple = rgba(0.55, 0.2, 0.75, 1.0);
     let c = Point2::new(info.rendezvous[0], info.rendezvous[1]);
     let mut r = entity("rendezvous".into(), ts);
     r.cylinders.push(CylinderPrimitive {
@@ -158,7 +177,7 @@ pub fn static_world(info: &WorldInfo, ts: Timestamp) -> SceneUpdate {
         }),
         bottom_scale: 1.0,
         top_scale: 1.0,
-        color: Some(rgba(0.55, 0.2, 0.75, 1.0)),
+        color: Some(purple),
     });
     r.lines.push(LinePrimitive {
         r#type: 1,
@@ -173,11 +192,10 @@ pub fn static_world(info: &WorldInfo, ts: Timestamp) -> SceneUpdate {
         billboard: true,
         font_size: 14.0,
         scale_invariant: true,
-        color: Some(rgba(0.55, 0.2, 0.75, 1.0)),
+        color: Some(purple),
         text: "rendezvous".into(),
     });
-    entities.push(r);
-    replace_all(ts, entities)
+    r
 }
 
 /// `/tf`: `world -> robot_<i>` for every robot.
