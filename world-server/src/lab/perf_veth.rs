@@ -10,6 +10,7 @@
 
 use super::netns::{NetnsPair, SERVER_IP};
 use super::perf::{BenchSpec, swarm_toml};
+use super::perf_zenoh::Measured;
 use crate::run::summary::Latency;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -27,13 +28,13 @@ impl Drop for Scratch {
     }
 }
 
-/// The tick latency of a lockstep run of `n` agents over Zenoh across `pair`.
+/// The tick latency and digest of a lockstep run of `n` agents over Zenoh across `pair`.
 pub fn measure(
     spec: &BenchSpec,
     pair: &NetnsPair,
     n: usize,
     seconds: f64,
-) -> Result<Latency, String> {
+) -> Result<Measured, String> {
     let dir =
         Scratch(std::env::temp_dir().join(format!("rdv-bench-veth-{}-{n}", std::process::id())));
     std::fs::create_dir_all(&dir.0).map_err(|e| format!("{}: {e}", dir.0.display()))?;
@@ -51,7 +52,7 @@ pub fn measure(
             String::from_utf8_lossy(&o.stderr).trim()
         ));
     }
-    latency_of(&summary)
+    measured(&summary)
 }
 
 /// `ip netns exec <server> world-server run ... --agent-cmd "ip netns exec <agents> robot-agent"`.
@@ -87,9 +88,9 @@ fn server_command(
     Ok(cmd)
 }
 
-/// The summary's `tick_latency_us`, refused when commands were missed (a latency of a run
+/// The summary's `tick_latency_us` and `trajectory_digest`, refused when commands were missed (a latency of a run
 /// that lost messages would flatter the transport).
-fn latency_of(summary: &Path) -> Result<Latency, String> {
+fn measured(summary: &Path) -> Result<Measured, String> {
     let text =
         std::fs::read_to_string(summary).map_err(|e| format!("{}: {e}", summary.display()))?;
     let s: Value =
@@ -105,9 +106,12 @@ fn latency_of(summary: &Path) -> Result<Latency, String> {
             .as_f64()
             .ok_or_else(|| format!("{}: no tick_latency_us.{k}", summary.display()))
     };
-    Ok(Latency {
-        p50: field("p50")?,
-        p99: field("p99")?,
-        max: field("max")?,
+    Ok(Measured {
+        tick_us: Latency {
+            p50: field("p50")?,
+            p99: field("p99")?,
+            max: field("max")?,
+        },
+        digest: s["trajectory_digest"].as_str().unwrap_or("").to_string(),
     })
 }

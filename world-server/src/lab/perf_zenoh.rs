@@ -77,6 +77,8 @@ pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<ZenohSection, Stri
             }
             Err(_) => None,
         };
+        same_trajectory(n, &iox, [Some(&zen), veth.as_ref()])?;
+        let (iox, zen, veth) = (iox.tick_us, zen.tick_us, veth.map(|v| v.tick_us));
         rows.push(ZenohRow {
             agents: n,
             ratio_p50: zen.p50 / iox.p50.max(1e-9),
@@ -94,8 +96,32 @@ pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<ZenohSection, Stri
     })
 }
 
-/// The tick latency of a lockstep process run of `n` agents, over Zenoh or iceoryx2.
-fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Latency, String> {
+/// A measured run: its tick latency and its trajectory digest (the same on every transport).
+pub struct Measured {
+    pub tick_us: Latency,
+    pub digest: String,
+}
+
+/// Refuses a row whose runs moved the robots differently: latencies of runs that did not
+/// compute the same trajectory would compare different work.
+fn same_trajectory(n: usize, iox: &Measured, others: [Option<&Measured>; 2]) -> Result<(), String> {
+    for (what, m) in ["zenoh loopback", "zenoh across the veth pair"]
+        .iter()
+        .zip(others)
+    {
+        if let Some(m) = m.filter(|m| m.digest != iox.digest) {
+            return Err(format!(
+                "bench, {n} agents: {what} gave digest {}, iceoryx2 {}",
+                m.digest, iox.digest
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The tick latency and digest of a lockstep process run of `n` agents, over Zenoh or
+/// iceoryx2.
+fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Measured, String> {
     use crate::run::{Agents, RunPlan, Silent, run};
     use crate::transport::{ProcessOptions, ZenohOptions, zenoh as z};
     use shared_types::services::RunId;
@@ -126,7 +152,10 @@ fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Late
             s.missed_commands
         ));
     }
-    Ok(s.tick_latency_us)
+    Ok(Measured {
+        tick_us: s.tick_latency_us,
+        digest: s.trajectory_digest,
+    })
 }
 
 /// The table's Zenoh section.
@@ -164,4 +193,30 @@ pub fn table(rows: &[ZenohRow], veth_note: Option<&str>) -> String {
         let _ = writeln!(s, "\nveth pair: not measured: {why}");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m(digest: &str) -> Measured {
+        Measured {
+            tick_us: Latency {
+                p50: 1.0,
+                p99: 2.0,
+                max: 3.0,
+            },
+            digest: digest.into(),
+        }
+    }
+
+    #[test]
+    fn a_row_whose_transports_moved_the_robots_differently_is_refused() {
+        let (a, b) = (m("fnv1a64:aa"), m("fnv1a64:bb"));
+        assert!(same_trajectory(16, &a, [Some(&m("fnv1a64:aa")), None]).is_ok());
+        let e = same_trajectory(16, &a, [Some(&a), Some(&b)]).unwrap_err();
+        assert!(e.contains("veth") && e.contains("fnv1a64:bb"), "{e}");
+        let e = same_trajectory(64, &a, [Some(&b), None]).unwrap_err();
+        assert!(e.contains("loopback") && e.contains("64 agents"), "{e}");
+    }
 }
