@@ -121,9 +121,16 @@ pub fn server_pid_file(run: &RunId) -> PathBuf {
     run_dir(run).join("server.pid")
 }
 
-/// Whether process `pid` exists (signal 0 probes without sending anything).
+/// Whether process `pid` exists (signal 0 probes without sending anything). A refusal
+/// (EPERM) means it exists but belongs to another user: alive, so a non-root `clean` never
+/// takes a root run's files for a dead one's.
 pub fn process_alive(pid: u32) -> bool {
-    pid != 0 && unsafe { libc::kill(pid as libc::pid_t, 0) } == 0
+    if pid == 0 || pid > i32::MAX as u32 {
+        return false;
+    }
+    // SAFETY: kill(2) with signal 0 sends nothing; no memory is involved.
+    let ok = unsafe { libc::kill(pid as libc::pid_t, 0) } == 0;
+    ok || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
 /// The pid in `server.pid` if that server is still running.
@@ -149,6 +156,18 @@ pub fn recorder_report_file(run: &RunId) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn processes_alive_and_gone() {
+        assert!(process_alive(std::process::id()));
+        // pid 1 exists on every Linux host; as a user kill(1, 0) is refused, still alive.
+        assert!(process_alive(1));
+        assert!(!process_alive(0));
+        let mut c = std::process::Command::new("true").spawn().unwrap();
+        let gone = c.id();
+        c.wait().unwrap();
+        assert!(!process_alive(gone));
+    }
 
     #[test]
     fn run_ids() {

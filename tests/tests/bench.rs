@@ -4,20 +4,23 @@
 use rendezvous_tests::{Scratch, bin};
 use serde_json::Value;
 use std::process::{Command, Stdio};
+use world_server::lab::netns;
 
 #[test]
 fn a_quick_bench_reports_every_measurement() {
     let dir = Scratch::new("bench");
     let json = dir.path("bench.json");
-    let child = Command::new(bin("world-server"))
-        .args(["bench", "--quick", "--json", json.to_str().unwrap()])
+    let o = Command::new(bin("world-server"))
+        .args([
+            "bench",
+            "--quick",
+            "--no-veth",
+            "--json",
+            json.to_str().unwrap(),
+        ])
         .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
+        .output()
         .unwrap();
-    let bench_pid = child.id();
-    let o = child.wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let table = String::from_utf8_lossy(&o.stdout);
     for head in [
@@ -68,29 +71,15 @@ fn a_quick_bench_reports_every_measurement() {
     assert!(rt["staleness_us"]["p50"].as_f64().unwrap() >= 0.0);
     assert!(r["inprocess"][0]["ticks_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(r["recorder"]["frames"], 50);
-    // Zenoh at the largest quick size: loopback and across a veth pair (CI runs as root),
-    // each with its ratio to iceoryx2 measured in the same invocation.
-    let zenoh = r["zenoh"].as_array().unwrap();
-    assert_eq!(zenoh.len(), 1, "{zenoh:?}");
-    assert_eq!(zenoh[0]["agents"], 4);
-    assert!(r["zenoh_veth_note"].is_null(), "{}", r["zenoh_veth_note"]);
-    for k in ["zenoh_us", "iceoryx2_us", "veth_us"] {
-        assert!(
-            zenoh[0][k]["p50"].as_f64().unwrap() > 0.0,
-            "{k}: {}",
-            zenoh[0]
-        );
+    // Zenoh on loopback at the largest quick size, against iceoryx2 in the same invocation.
+    let zenoh = &r["zenoh"][0];
+    assert_eq!(zenoh["agents"], 4);
+    for k in ["zenoh_us", "iceoryx2_us"] {
+        assert!(zenoh[k]["p50"].as_f64().unwrap() > 0.0, "{k}: {zenoh}");
     }
-    for k in ["ratio_p50", "veth_ratio_p50", "veth_ratio_p99"] {
-        assert!(zenoh[0][k].as_f64().unwrap() > 0.0, "{k}: {}", zenoh[0]);
-    }
-    let namespaces = Command::new("ip").args(["netns", "list"]).output().unwrap();
-    let ours = format!("rdvn-{bench_pid}-");
-    assert!(
-        !String::from_utf8_lossy(&namespaces.stdout).contains(&ours),
-        "the bench's namespaces are removed"
-    );
-    assert!(r["recorder"]["bytes_per_robot_frame"].as_f64().unwrap() > 0.0);
+    assert!(zenoh["ratio_p50"].as_f64().unwrap() > 0.0, "{zenoh}");
+    assert!(zenoh["veth_us"].is_null(), "{zenoh}");
+    assert!(r["zenoh_veth_note"].as_str().unwrap().contains("--no-veth"));
     // Nothing of the bench's runs is left behind.
     let left: Vec<_> = std::fs::read_dir(dir.path("runs"))
         .map(|d| d.flatten().map(|e| e.path()).collect())
@@ -135,8 +124,6 @@ fn the_realtime_row_runs_as_its_flags_ask() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert!(r["zenoh"][0]["veth_us"].is_null());
-    assert!(r["zenoh_veth_note"].as_str().unwrap().contains("--no-veth"));
     let rt = &r["realtime"];
     assert_eq!(rt["agents"], 2);
     assert_eq!(rt["recorded"], true);
@@ -165,4 +152,64 @@ fn the_realtime_row_runs_as_its_flags_ask() {
         assert_eq!(o.status.code(), Some(2), "{flag} {value}");
         assert!(String::from_utf8_lossy(&o.stderr).contains(flag));
     }
+}
+
+/// The Zenoh row across a veth pair (CI runs as root; elsewhere this fails saying what it
+/// needs): its latency and ratio are there, its namespaces and scratch files are gone.
+#[test]
+fn the_quick_bench_measures_zenoh_across_a_veth_pair() {
+    if let Err(e) = netns::NetnsPair::create() {
+        panic!("this test needs network namespaces (`ip netns`, as root): {e}");
+    }
+    let dir = Scratch::new("bench-veth");
+    let json = dir.path("bench.json");
+    let child = Command::new(bin("world-server"))
+        .args([
+            "bench",
+            "--quick",
+            "--ns",
+            "4",
+            "--realtime-agents",
+            "1",
+            "--json",
+        ])
+        .arg(&json)
+        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
+        .env("TMPDIR", &dir.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let bench_pid = child.id();
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(table.contains("| veth pair p50 / p99 |"), "{table}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(r["zenoh_veth_note"].is_null(), "{}", r["zenoh_veth_note"]);
+    let zenoh = &r["zenoh"][0];
+    assert_eq!(zenoh["agents"], 4);
+    assert!(zenoh["veth_us"]["p50"].as_f64().unwrap() > 0.0, "{zenoh}");
+    for k in ["veth_ratio_p50", "veth_ratio_p99"] {
+        assert!(zenoh[k].as_f64().unwrap() > 0.0, "{k}: {zenoh}");
+    }
+    let namespaces = Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let ours = format!("rdvn-{bench_pid}-");
+    assert!(
+        !String::from_utf8_lossy(&namespaces.stdout).contains(&ours),
+        "the bench's namespaces are removed"
+    );
+    let scratch: Vec<_> = std::fs::read_dir(&dir.0)
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("rdv-bench-veth")
+        })
+        .collect();
+    assert!(
+        scratch.is_empty(),
+        "the veth row's scratch folders are removed"
+    );
 }

@@ -29,13 +29,6 @@ fn clean(dir: &Scratch) -> String {
 fn clean_removes_what_a_dead_bench_left_and_keeps_what_live_ones_hold() {
     let dir = Scratch::new("clean-bench");
     let (dead, live) = (dead_pid(), std::process::id());
-    let shm = Path::new("/dev/shm");
-    let stale_root = shm.join(format!("rdvfl-{dead:x}-0"));
-    let stale_obj = shm.join(format!("rdvfl_{dead:x}_0_iox2_test"));
-    let live_root = shm.join(format!("rdvfl-{live:x}-77"));
-    std::fs::create_dir_all(stale_root.join("nodes")).unwrap();
-    std::fs::write(&stale_obj, b"x").unwrap();
-    std::fs::create_dir_all(&live_root).unwrap();
     let (stale_ns, live_ns) = (format!("rdvn-{dead}-0a"), format!("rdvn-{live}-99a"));
     for ns in [&stale_ns, &live_ns] {
         let o = Command::new("ip")
@@ -49,6 +42,14 @@ fn clean_removes_what_a_dead_bench_left_and_keeps_what_live_ones_hold() {
         );
     }
 
+    let shm = Path::new("/dev/shm");
+    let stale_root = shm.join(format!("rdvfl-{dead:x}-0"));
+    let stale_obj = shm.join(format!("rdvfl_{dead:x}_0_iox2_test"));
+    let live_root = shm.join(format!("rdvfl-{live:x}-77"));
+    std::fs::create_dir_all(stale_root.join("nodes")).unwrap();
+    std::fs::write(&stale_obj, b"x").unwrap();
+    std::fs::create_dir_all(&live_root).unwrap();
+
     let out = clean(&dir);
     let (live_kept, listed) = (live_root.exists(), namespaces());
     let _ = std::fs::remove_dir_all(&live_root);
@@ -60,8 +61,8 @@ fn clean_removes_what_a_dead_bench_left_and_keeps_what_live_ones_hold() {
     assert!(!stale_root.exists() && !stale_obj.exists(), "{out}");
     assert!(live_kept, "a live bench's floor is left alone: {out}");
     assert!(
-        out.contains(&format!("bench floor(s): {dead:x}-0")),
-        "{out}"
+        out.contains(&format!("{dead:x}-0")),
+        "the floor is named: {out}"
     );
     assert!(!listed.contains(&stale_ns), "{out}\n{listed}");
     assert!(

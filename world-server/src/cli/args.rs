@@ -70,8 +70,8 @@ pub enum Command {
         /// at what the open-file limit allows; with --quick 1,4].
         #[arg(long, value_delimiter = ',')]
         ns: Option<Vec<usize>>,
-        /// Leave out the Zenoh column across a veth pair (two network namespaces; it needs
-        /// root and `ip netns`, and without them is left out with a note).
+        /// Skip the Zenoh column across a veth pair (server and agents in two network
+        /// namespaces; it needs root and `ip`, else it is skipped with a note).
         #[arg(long)]
         no_veth: bool,
         /// How the realtime row runs (agents, real-time scheduling, recording).
@@ -88,9 +88,9 @@ pub enum Command {
         #[arg(long)]
         index: usize,
     },
-    /// Remove the shared memory and run folders that crashed runs left behind (runs of live
-    /// servers are left alone), and the shared memory and network namespaces of a killed
-    /// `bench`.
+    /// Remove what crashed runs left behind: their shared memory and run folders, a killed
+    /// `bench`'s floor (`/dev/shm/rdvfl*`), the network namespaces (`rdvn-*`) of a killed
+    /// bench or test (removing those needs root). What a live process holds is left alone.
     Clean,
     /// Validate a scenario and print what it contains, without running it.
     Check {

@@ -314,35 +314,47 @@ fn realtime_spec(
 /// `world-server clean`: removes what crashed runs left in `/dev/shm` and the runs folder,
 /// the floors of a killed bench, and the network namespaces of a killed bench or test.
 pub fn clean() -> Result<u8, CliError> {
-    let swept = run_dir::sweep_stale();
-    let floors = crate::lab::floor::sweep_stale();
-    let (namespaces, kept) = crate::lab::netns::sweep_stale();
-    if !swept.runs.is_empty() {
+    let runs = run_dir::sweep_stale();
+    if !runs.runs.is_empty() {
         println!(
             "removed {} stale run(s) ({} shared-memory files): {}",
-            swept.runs.len(),
-            swept.shm_files,
-            swept.runs.join(", ")
+            runs.runs.len(),
+            runs.shm_files,
+            runs.runs.join(", ")
         );
     }
-    for (what, names) in [
-        ("bench floor(s)", &floors),
-        ("network namespace(s)", &namespaces),
-    ] {
-        if !names.is_empty() {
-            println!("removed {} {what}: {}", names.len(), names.join(", "));
-        }
-    }
-    if swept.runs.is_empty() && floors.is_empty() && namespaces.is_empty() {
-        println!("nothing to clean in {}", services::runs_dir().display());
-    }
-    if !kept.is_empty() {
-        eprintln!(
-            "warning: could not remove network namespace(s) {} (they need root)",
-            kept.join(", ")
+    let floors = crate::lab::floor::sweep_stale();
+    let namespaces = crate::lab::netns::sweep_stale();
+    report_swept("bench floor(s) in /dev/shm", &floors);
+    report_swept("network namespace(s)", &namespaces);
+    let nothing = [&floors, &namespaces]
+        .iter()
+        .all(|s| s.removed.is_empty() && s.kept.is_empty());
+    if runs.runs.is_empty() && nothing {
+        println!(
+            "nothing to clean (looked in {}, /dev/shm and `ip netns list`)",
+            services::runs_dir().display()
         );
     }
     Ok(0)
+}
+
+/// What one sweep removed, and a warning for what it could not (not root, not ours).
+fn report_swept(what: &str, swept: &crate::lab::Swept) {
+    if !swept.removed.is_empty() {
+        println!(
+            "removed {} {what}: {}",
+            swept.removed.len(),
+            swept.removed.join(", ")
+        );
+    }
+    if !swept.kept.is_empty() {
+        eprintln!(
+            "warning: could not remove {} stale {what}: {} (run `world-server clean` as root)",
+            swept.kept.len(),
+            swept.kept.join(", ")
+        );
+    }
 }
 
 /// `world-server check`: validate and describe a scenario.

@@ -42,6 +42,11 @@ const ROUND_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long stopped agents may take, all together, to exit before they are killed.
 const STOP_GRACE: Duration = Duration::from_secs(5);
 
+/// The start of a floor's iceoryx2 root folder name, `rdvfl-<pid hex>-<k>`.
+const ROOT_PREFIX: &str = "rdvfl-";
+/// The start of a floor's shared-memory object names, `rdvfl_<pid hex>_<k>_...`.
+const OBJECT_PREFIX: &str = "rdvfl_";
+
 /// Where one floor run lives: its iceoryx2 prefix (shared-memory names) and root directory.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FloorId(String);
@@ -67,12 +72,12 @@ impl FloorId {
 
     /// Prefix of every shared-memory object of this floor in `/dev/shm`.
     fn prefix(&self) -> String {
-        format!("rdvfl_{}_", self.0.replace('-', "_"))
+        format!("{OBJECT_PREFIX}{}_", self.0.replace('-', "_"))
     }
 
     /// The iceoryx2 root (node files, static service configs, event sockets).
     fn root(&self) -> PathBuf {
-        shm_dir().join(format!("rdvfl-{}", self.0))
+        shm_dir().join(format!("{ROOT_PREFIX}{}", self.0))
     }
 
     /// The iceoryx2 configuration: this floor's prefix and root, no dead-node scans (they
@@ -111,27 +116,36 @@ impl FloorId {
 
 /// Removes the floors whose bench process is gone (a bench killed mid-floor): every
 /// `rdvfl-<pid>-<k>` root and `rdvfl_<pid>_<k>_*` object with a dead `<pid>` (hex).
-/// Returns the floor ids removed.
-pub fn sweep_stale() -> Vec<String> {
+pub fn sweep_stale() -> super::Swept {
     let mut ids: Vec<FloorId> = Vec::new();
-    for e in shm_entries("rdvfl") {
+    for e in shm_entries(ROOT_PREFIX)
+        .into_iter()
+        .chain(shm_entries(OBJECT_PREFIX))
+    {
         let name = e.file_name().and_then(|n| n.to_str()).unwrap_or("");
         if let Some(id) = floor_of(name).filter(|id| !ids.contains(id)) {
             ids.push(id);
         }
     }
     ids.retain(|id| creator(id).is_some_and(|pid| !process_alive(pid)));
-    for id in &ids {
-        id.remove();
+    let mut swept = super::Swept::default();
+    for id in ids {
+        let left = id.remove();
+        let list = if left.is_empty() {
+            &mut swept.removed
+        } else {
+            &mut swept.kept
+        };
+        list.push(id.0);
     }
-    ids.into_iter().map(|id| id.0).collect()
+    swept
 }
 
 /// The floor a `/dev/shm` name belongs to: `rdvfl-<pid>-<k>` or `rdvfl_<pid>_<k>_...`.
 fn floor_of(name: &str) -> Option<FloorId> {
     let rest = name
-        .strip_prefix("rdvfl-")
-        .or_else(|| name.strip_prefix("rdvfl_"))?;
+        .strip_prefix(ROOT_PREFIX)
+        .or_else(|| name.strip_prefix(OBJECT_PREFIX))?;
     let mut parts = rest.split(['-', '_']);
     let (pid, k) = (parts.next()?, parts.next()?);
     FloorId::parse(&format!("{pid}-{k}")).ok()

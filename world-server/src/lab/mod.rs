@@ -16,3 +16,10 @@ pub(crate) mod shard;
 pub(crate) mod sweep;
 pub(crate) mod sweep_axes;
 pub(crate) mod sweep_plots;
+
+/// What a sweep of stale leftovers did: the names removed, and those it could not remove.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct Swept {
+    pub removed: Vec<String>,
+    pub kept: Vec<String>,
+}

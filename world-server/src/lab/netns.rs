@@ -34,8 +34,7 @@ impl NetnsPair {
             server: format!("{NAME_PREFIX}{pid}-{k}a"),
             agents: format!("{NAME_PREFIX}{pid}-{k}b"),
         };
-        // The pair's interface names (at most 15 bytes): `rv<pid><k>a` / `...b`.
-        let (va, vb) = (format!("rv{pid}{k}a"), format!("rv{pid}{k}b"));
+        let (va, vb) = veth_names(pid, k);
         pair.set_up(&va, &vb)
             .map_err(|e| format!("cannot make network namespaces (`ip netns`, as root): {e}"))?;
         Ok(pair)
@@ -80,6 +79,13 @@ impl Drop for NetnsPair {
     }
 }
 
+/// The pair's interface names, `rv<pid>-<k>a` and `...b`: unique on the host (so a kernel
+/// that makes the pair before moving it cannot meet a name taken) and at most 15 bytes,
+/// the kernel's limit, for any pid Linux hands out (up to 2^22) and k < 10,000.
+fn veth_names(pid: u32, k: u32) -> (String, String) {
+    (format!("rv{pid}-{k}a"), format!("rv{pid}-{k}b"))
+}
+
 /// `ip ARGS`, its error output on failure.
 fn ip(args: &[&str]) -> Result<(), String> {
     let o = Command::new("ip")
@@ -107,24 +113,24 @@ fn creator(name: &str) -> Option<u32> {
 }
 
 /// Removes our namespaces whose creating process is gone (a bench or test killed before
-/// its drop ran). Returns the names removed and the ones that could not be (not root).
-pub fn sweep_stale() -> (Vec<String>, Vec<String>) {
-    let listed = Command::new("ip").args(["netns", "list"]).output();
-    let Ok(listed) = listed else {
-        return (Vec::new(), Vec::new());
+/// its drop ran); those it cannot remove (not root) are listed as kept.
+pub fn sweep_stale() -> super::Swept {
+    let mut swept = super::Swept::default();
+    let Ok(listed) = Command::new("ip").args(["netns", "list"]).output() else {
+        return swept;
     };
-    let (mut removed, mut kept) = (Vec::new(), Vec::new());
     for line in String::from_utf8_lossy(&listed.stdout).lines() {
         // `ip netns list` prints `name` or `name (id: N)`.
         let name = line.split_whitespace().next().unwrap_or("");
         if creator(name).is_some_and(|pid| !process_alive(pid)) {
-            match ip(&["netns", "del", name]) {
-                Ok(()) => removed.push(name.to_string()),
-                Err(_) => kept.push(name.to_string()),
-            }
+            let list = match ip(&["netns", "del", name]) {
+                Ok(()) => &mut swept.removed,
+                Err(_) => &mut swept.kept,
+            };
+            list.push(name.to_string());
         }
     }
-    (removed, kept)
+    swept
 }
 
 #[cfg(test)]
@@ -141,8 +147,10 @@ mod tests {
     }
 
     #[test]
-    fn interface_names_fit_the_kernel_limit() {
-        // The longest pid Linux hands out (2^22) and a two-digit counter.
-        assert!(format!("rv{}{}a", 4_194_304, 99).len() <= 15);
+    fn interface_names_fit_the_kernel_limit_and_differ() {
+        let (a, b) = veth_names(4_194_304, 9_999);
+        assert!(a.len() <= 15 && b.len() <= 15, "{a} {b}");
+        assert_ne!(a, b);
+        assert_ne!(veth_names(12, 3).0, veth_names(1, 23).0);
     }
 }

@@ -12,7 +12,7 @@ use super::netns::{NetnsPair, SERVER_IP};
 use super::perf::{BenchSpec, swarm_toml};
 use super::perf_zenoh::Measured;
 use crate::run::summary::Latency;
-use serde_json::Value;
+use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -21,6 +21,20 @@ const PORT: u16 = 7447;
 
 /// A scratch folder for the scenario and summary files, removed on drop.
 struct Scratch(PathBuf);
+
+impl Scratch {
+    /// A new folder in `parent` (the bench's temp folder), never one that already exists
+    /// (`create_dir`, a name with the pid and the clock's nanoseconds).
+    fn new(parent: &Path, n: usize) -> Result<Self, String> {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let name = format!("rdv-bench-veth-{}-{n}-{nanos:x}", std::process::id());
+        let dir = parent.join(name);
+        std::fs::create_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        Ok(Self(dir))
+    }
+}
 
 impl Drop for Scratch {
     fn drop(&mut self) {
@@ -35,9 +49,7 @@ pub fn measure(
     n: usize,
     seconds: f64,
 ) -> Result<Measured, String> {
-    let dir =
-        Scratch(std::env::temp_dir().join(format!("rdv-bench-veth-{}-{n}", std::process::id())));
-    std::fs::create_dir_all(&dir.0).map_err(|e| format!("{}: {e}", dir.0.display()))?;
+    let dir = Scratch::new(&spec.recorder_dir, n)?;
     let scenario = dir.0.join("swarm.toml");
     std::fs::write(&scenario, swarm_toml(n, seconds, 1))
         .map_err(|e| format!("{}: {e}", scenario.display()))?;
@@ -88,30 +100,78 @@ fn server_command(
     Ok(cmd)
 }
 
-/// The summary's `tick_latency_us` and `trajectory_digest`, refused when commands were missed (a latency of a run
-/// that lost messages would flatter the transport).
+/// What the bench reads of the run's summary (`run-contract.md`): a field missing or of
+/// another type is an error naming the file, never a default.
+#[derive(Deserialize)]
+struct SummaryPart {
+    missed_commands: u64,
+    trajectory_digest: String,
+    tick_latency_us: LatencyPart,
+}
+
+#[derive(Deserialize)]
+struct LatencyPart {
+    p50: f64,
+    p99: f64,
+    max: f64,
+}
+
+/// The summary's tick latency and digest, refused when commands were missed (the latency
+/// of a run that lost messages would flatter the transport).
 fn measured(summary: &Path) -> Result<Measured, String> {
     let text =
         std::fs::read_to_string(summary).map_err(|e| format!("{}: {e}", summary.display()))?;
-    let s: Value =
+    let s: SummaryPart =
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", summary.display()))?;
-    let missed = s["missed_commands"].as_u64().unwrap_or(u64::MAX);
-    if missed > 0 {
+    if s.missed_commands > 0 {
         return Err(format!(
-            "bench across the veth pair: {missed} missed commands"
+            "bench across the veth pair: {} missed commands",
+            s.missed_commands
         ));
     }
-    let field = |k: &str| {
-        s["tick_latency_us"][k]
-            .as_f64()
-            .ok_or_else(|| format!("{}: no tick_latency_us.{k}", summary.display()))
-    };
+    let LatencyPart { p50, p99, max } = s.tick_latency_us;
     Ok(Measured {
-        tick_us: Latency {
-            p50: field("p50")?,
-            p99: field("p99")?,
-            max: field("max")?,
-        },
-        digest: s["trajectory_digest"].as_str().unwrap_or("").to_string(),
+        tick_us: Latency { p50, p99, max },
+        digest: s.trajectory_digest,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(json: &str) -> Result<Measured, String> {
+        let dir = Scratch::new(&std::env::temp_dir(), 0).unwrap();
+        let p = dir.0.join("summary.json");
+        std::fs::write(&p, json).unwrap();
+        measured(&p)
+    }
+
+    #[test]
+    fn the_summary_is_read_strictly() {
+        let ok = r#"{"missed_commands": 0, "trajectory_digest": "fnv1a64:ab",
+            "tick_latency_us": {"p50": 1.5, "p99": 2.5, "max": 3.5}, "other": 1}"#;
+        let m = read(ok).unwrap();
+        assert_eq!((m.tick_us.p50, m.digest.as_str()), (1.5, "fnv1a64:ab"));
+        let e =
+            read(r#"{"missed_commands": 0, "tick_latency_us": {"p50": 1, "p99": 2, "max": 3}}"#)
+                .err()
+                .unwrap();
+        assert!(
+            e.contains("trajectory_digest") && e.contains("summary.json"),
+            "{e}"
+        );
+        let missed = ok.replace("\"missed_commands\": 0", "\"missed_commands\": 4");
+        assert!(read(&missed).err().unwrap().contains("4 missed commands"));
+    }
+
+    #[test]
+    fn scratch_folders_are_new_and_removed() {
+        let a = Scratch::new(&std::env::temp_dir(), 7).unwrap();
+        let b = Scratch::new(&std::env::temp_dir(), 7).unwrap();
+        assert_ne!(a.0, b.0);
+        let path = a.0.clone();
+        drop(a);
+        assert!(!path.exists());
+    }
 }

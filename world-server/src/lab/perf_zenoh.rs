@@ -1,6 +1,7 @@
-//! `world-server bench`: lockstep tick time over Zenoh (agents spawned on loopback), next to
-//! the same run over iceoryx2 measured in the same invocation. Without the cargo feature
-//! `zenoh` the rows are left out and the table says so.
+//! `world-server bench`: lockstep tick time over Zenoh, with the agents on loopback TCP and
+//! across a veth pair between two network namespaces (`perf_veth`), next to the same run
+//! over iceoryx2 measured in the same invocation. Without the cargo feature `zenoh` the
+//! rows are left out and the table says so.
 
 use super::netns::NetnsPair;
 use super::perf::{BenchSpec, swarm};
@@ -8,7 +9,7 @@ use crate::run::summary::Latency;
 use serde::Serialize;
 use std::fmt::Write as _;
 
-/// One size, both transports.
+/// One size: iceoryx2, Zenoh on loopback, and Zenoh across the veth pair.
 #[derive(Debug, Clone, Serialize)]
 pub struct ZenohRow {
     pub agents: usize,
@@ -55,12 +56,13 @@ fn veth_pair(spec: &BenchSpec) -> Result<NetnsPair, String> {
     NetnsPair::create()
 }
 
-/// The rows, or none in a build without Zenoh.
+/// The rows, or none in a build without Zenoh. A veth run that fails empties the column
+/// with a note (the other rows stand); a digest that differs fails the bench.
 pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<ZenohSection, String> {
     if !crate::transport::zenoh::AVAILABLE {
         return Ok(ZenohSection::default());
     }
-    let pair = veth_pair(spec);
+    let mut pair = veth_pair(spec);
     let mut rows = Vec::new();
     for n in sizes(spec) {
         let seconds = spec.lockstep_ticks as f64 * 0.01;
@@ -68,32 +70,51 @@ pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<ZenohSection, Stri
         let iox = measure(spec, n, seconds, false)?;
         say(format!("lockstep over zenoh, {n} agents: zenoh"));
         let zen = measure(spec, n, seconds, true)?;
-        let veth = match &pair {
-            Ok(p) => {
-                say(format!(
-                    "lockstep over zenoh, {n} agents: across a veth pair"
-                ));
-                Some(super::perf_veth::measure(spec, p, n, seconds)?)
-            }
-            Err(_) => None,
-        };
+        let veth = veth_run(spec, &mut pair, n, seconds, say);
         same_trajectory(n, &iox, [Some(&zen), veth.as_ref()])?;
-        let (iox, zen, veth) = (iox.tick_us, zen.tick_us, veth.map(|v| v.tick_us));
-        rows.push(ZenohRow {
-            agents: n,
-            ratio_p50: zen.p50 / iox.p50.max(1e-9),
-            ratio_p99: zen.p99 / iox.p99.max(1e-9),
-            veth_ratio_p50: veth.as_ref().map(|v| v.p50 / iox.p50.max(1e-9)),
-            veth_ratio_p99: veth.as_ref().map(|v| v.p99 / iox.p99.max(1e-9)),
-            veth_us: veth,
-            zenoh_us: zen,
-            iceoryx2_us: iox,
-        });
+        rows.push(row(n, iox.tick_us, zen.tick_us, veth.map(|v| v.tick_us)));
     }
     Ok(ZenohSection {
         rows,
         veth_note: pair.err(),
     })
+}
+
+/// The veth run at `n` agents while the pair stands; a failure replaces the pair by its
+/// reason, so later sizes skip it and the table says why.
+fn veth_run(
+    spec: &BenchSpec,
+    pair: &mut Result<NetnsPair, String>,
+    n: usize,
+    seconds: f64,
+    say: &dyn Fn(String),
+) -> Option<Measured> {
+    let p = pair.as_ref().ok()?;
+    say(format!(
+        "lockstep over zenoh, {n} agents: across a veth pair"
+    ));
+    match super::perf_veth::measure(spec, p, n, seconds) {
+        Ok(m) => Some(m),
+        Err(e) => {
+            say(format!("veth pair: {e}"));
+            *pair = Err(format!("the run at {n} agents failed: {e}"));
+            None
+        }
+    }
+}
+
+fn row(n: usize, iox: Latency, zen: Latency, veth: Option<Latency>) -> ZenohRow {
+    let ratio = |a: f64, b: f64| a / b.max(1e-9);
+    ZenohRow {
+        agents: n,
+        ratio_p50: ratio(zen.p50, iox.p50),
+        ratio_p99: ratio(zen.p99, iox.p99),
+        veth_ratio_p50: veth.as_ref().map(|v| ratio(v.p50, iox.p50)),
+        veth_ratio_p99: veth.as_ref().map(|v| ratio(v.p99, iox.p99)),
+        veth_us: veth,
+        zenoh_us: zen,
+        iceoryx2_us: iox,
+    }
 }
 
 /// A measured run: its tick latency and its trajectory digest (the same on every transport).
