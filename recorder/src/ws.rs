@@ -7,8 +7,10 @@
 //! them to the SDK, whose async runtime runs on its own threads. When the queue is full the
 //! oldest frame is dropped and counted, so a slow or absent viewer never holds a run back and
 //! the viewer always gets the newest frames. `/world/static` is latched: sent again to every
-//! client that subscribes to it, also mid-run. The SDK's server listens on a local port
-//! behind a [`Shim`] on the public address, which accepts both names of the subprotocol.
+//! client that subscribes to it, also mid-run. With [`FinalState::Keep`] every topic is
+//! latched, so after the run [`hold`](LiveServer::hold) serves its final state to viewers
+//! that connect late. The SDK's server listens on a local port behind a [`Shim`] on the
+//! public address, which accepts both names of the subprotocol.
 
 use crate::info::WorldInfo;
 use crate::recording::RecordOptions;
@@ -34,6 +36,8 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 const QUEUE_FRAMES: usize = 64;
 /// How long the end of a run waits for the SDK to close its connections.
 const CLOSE_WAIT: Duration = Duration::from_secs(2);
+/// How often [`LiveServer::hold`] looks at its stop condition.
+const HOLD_POLL: Duration = Duration::from_millis(50);
 
 /// What the live view did (the summary's `live`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -129,47 +133,89 @@ impl Queue {
     }
 }
 
-/// The last `/world/static` message, for clients that subscribe later.
-type Latch = Arc<Mutex<Option<(u64, Vec<u8>)>>>;
+/// What the live view keeps once the run's frames are sent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FinalState {
+    /// Nothing: `finish` closes the connections (`--live`).
+    Close,
+    /// The last message of every topic, for [`LiveServer::hold`] (`--live-hold`).
+    Keep,
+}
 
-/// The SDK's channels as an [`Outlet`]: a message nobody subscribed to is not even built.
+/// The last message (log time, bytes) of each latched topic, for clients that subscribe
+/// later: `/world/static` always, every topic with [`FinalState::Keep`]. Each message is a
+/// complete snapshot of its topic, so the last ones are the whole current state.
+struct Latch {
+    all: bool,
+    last: Mutex<[Option<Latched>; Topic::ALL.len()]>,
+}
+
+/// A latched message: its log time and bytes.
+type Latched = (u64, Vec<u8>);
+
+impl Latch {
+    fn new(keep: FinalState) -> Self {
+        Self {
+            all: keep == FinalState::Keep,
+            last: Mutex::default(),
+        }
+    }
+
+    fn latches(&self, topic: Topic) -> bool {
+        topic == Topic::World || self.all
+    }
+
+    /// Keeps `data` as the topic's last message, reusing the buffer of the one before.
+    fn keep(&self, topic: Topic, log_time: u64, data: &[u8]) {
+        if !self.latches(topic) {
+            return;
+        }
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        let (t, buf) = last[topic as usize].get_or_insert_with(Default::default);
+        *t = log_time;
+        buf.clear();
+        buf.extend_from_slice(data);
+    }
+
+    fn last(&self, topic: Topic) -> Option<Latched> {
+        self.last.lock().unwrap_or_else(|e| e.into_inner())[topic as usize].clone()
+    }
+}
+
+/// The SDK's channels as an [`Outlet`]: a message nobody subscribed to and nobody latches is
+/// not even built.
 struct WsOutlet {
     channels: Vec<Arc<RawChannel>>,
-    latch: Latch,
+    latch: Arc<Latch>,
 }
 
 impl Outlet for WsOutlet {
     fn wants(&self, topic: Topic) -> bool {
-        topic == Topic::World || self.channels[topic as usize].has_sinks()
+        self.latch.latches(topic) || self.channels[topic as usize].has_sinks()
     }
 
     fn write(&mut self, topic: Topic, log_time: u64, data: &[u8]) -> Result<(), WriteError> {
-        if topic == Topic::World {
-            let mut l = self.latch.lock().unwrap_or_else(|e| e.into_inner());
-            *l = Some((log_time, data.to_vec()));
-        }
+        self.latch.keep(topic, log_time, data);
         self.channels[topic as usize].log_with_meta(data, PartialMetadata::with_log_time(log_time));
         Ok(())
     }
 }
 
-/// Counts connections and re-sends the latched `/world/static` to each new subscriber.
+/// Counts connections and re-sends a latched topic's last message to each new subscriber.
 struct Listener {
-    world: Arc<RawChannel>,
-    latch: Latch,
+    channels: Vec<Arc<RawChannel>>,
+    latch: Arc<Latch>,
     clients: Arc<AtomicU64>,
 }
 
 impl ServerListener for Listener {
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
-        if channel.id() != self.world.id() {
+        let Some(i) = self.channels.iter().position(|c| c.id() == channel.id()) else {
             return;
-        }
-        let latched = self.latch.lock().unwrap_or_else(|e| e.into_inner()).clone();
-        if let Some((t, data)) = latched {
+        };
+        if let Some((t, data)) = self.latch.last(Topic::ALL[i]) {
             let meta = PartialMetadata::with_log_time(t);
-            self.world
-                .log_with_meta_to_sink(&data, meta, client.sink_id());
+            self.channels[i].log_with_meta_to_sink(&data, meta, client.sink_id());
         }
     }
 
@@ -181,10 +227,12 @@ impl ServerListener for Listener {
 /// A running live view; [`finish`](Self::finish) ends it.
 pub struct LiveServer {
     queue: Arc<Queue>,
-    thread: Option<JoinHandle<u64>>,
+    thread: Option<JoinHandle<()>>,
     server: Option<WebSocketServerHandle>,
     shim: Shim,
     clients: Arc<AtomicU64>,
+    /// Frames the live thread turned into messages.
+    sent: Arc<AtomicU64>,
     /// The SDK's server holds its context weakly: it lives as long as the view.
     _ctx: Arc<Context>,
 }
@@ -210,14 +258,15 @@ impl LiveServer {
         addr: SocketAddr,
         info: WorldInfo,
         opts: &RecordOptions,
+        keep: FinalState,
     ) -> Result<Self, LiveServeError> {
         let start_err = |cause: String| LiveServeError::Start { addr, cause };
         let ctx = Context::new();
         let chans = channels(&ctx).map_err(start_err)?;
-        let latch = Latch::default();
+        let latch = Arc::new(Latch::new(keep));
         let clients = Arc::new(AtomicU64::new(0));
         let listener = Listener {
-            world: Arc::clone(&chans[Topic::World as usize]),
+            channels: chans.clone(),
             latch: Arc::clone(&latch),
             clients: Arc::clone(&clients),
         };
@@ -237,19 +286,18 @@ impl LiveServer {
             channels: chans,
             latch,
         };
-        let q = Arc::clone(&queue);
+        let (q, sent) = (Arc::clone(&queue), Arc::new(AtomicU64::new(0)));
+        let counted = Arc::clone(&sent);
         let thread = std::thread::Builder::new()
             .name("live-view".into())
             .spawn(move || {
                 let _ = stream.static_world(&mut out);
-                let mut sent = 0;
                 while let Some(f) = q.pop() {
                     // The outlet cannot fail; a frame out of order is skipped.
                     let _ = stream.frame(&f.header, &f.robots, &mut out);
-                    sent += 1;
+                    counted.fetch_add(1, Ordering::Relaxed);
                     q.recycle(f.robots);
                 }
-                sent
             })
             .map_err(|e| start_err(e.to_string()))?;
         Ok(Self {
@@ -258,6 +306,7 @@ impl LiveServer {
             server: Some(server),
             shim,
             clients,
+            sent,
             _ctx: ctx,
         })
     }
@@ -274,14 +323,40 @@ impl LiveServer {
 
     /// Sends what is queued, closes the connections and reports.
     pub fn finish(mut self) -> LiveReport {
-        self.queue.close();
-        let sent = self.thread.take().and_then(|t| t.join().ok()).unwrap_or(0);
+        self.drain();
         self.close();
+        self.report()
+    }
+
+    /// What the live view did so far.
+    pub fn report(&self) -> LiveReport {
         LiveReport {
             addr: format!("ws://{}", self.addr()),
             clients: self.clients.load(Ordering::Relaxed),
-            frames_sent: sent,
+            frames_sent: self.sent.load(Ordering::Relaxed),
             dropped: self.queue.lock().dropped,
+        }
+    }
+
+    /// After the run: sends what is queued, then keeps serving the final state (the latched
+    /// last message of every topic, with [`FinalState::Keep`]) to viewers that connect,
+    /// until `stop` says so or `at_most` has passed; then closes and reports.
+    pub fn hold(mut self, stop: &dyn Fn() -> bool, at_most: Option<Duration>) -> LiveReport {
+        self.drain();
+        let start = std::time::Instant::now();
+        while !stop() && at_most.is_none_or(|d| start.elapsed() < d) {
+            std::thread::sleep(HOLD_POLL);
+        }
+        self.close();
+        self.report()
+    }
+
+    /// Ends the frame queue and waits until the live thread has sent every queued frame
+    /// (the run is over: nothing more will be offered).
+    pub fn drain(&mut self) {
+        self.queue.close();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
         }
     }
 }
@@ -305,10 +380,7 @@ impl LiveServer {
 
 impl Drop for LiveServer {
     fn drop(&mut self) {
-        self.queue.close();
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
+        self.drain();
         self.close();
     }
 }
@@ -341,6 +413,26 @@ mod tests {
     }
 
     #[test]
+    fn the_latch_keeps_the_last_message_of_the_topics_it_latches() {
+        let close = Latch::new(FinalState::Close);
+        close.keep(Topic::Tf, 5, b"tf");
+        close.keep(Topic::World, 1, b"world");
+        close.keep(Topic::World, 2, b"w2");
+        assert_eq!(
+            close.last(Topic::Tf),
+            None,
+            "only /world/static while running"
+        );
+        assert_eq!(close.last(Topic::World), Some((2, b"w2".to_vec())));
+        let keep = Latch::new(FinalState::Keep);
+        for (t, data) in [(1, &b"first"[..]), (2, b"last")] {
+            keep.keep(Topic::Markers, t, data);
+        }
+        assert_eq!(keep.last(Topic::Markers), Some((2, b"last".to_vec())));
+        assert!(Topic::ALL.iter().all(|&t| keep.latches(t)));
+    }
+
+    #[test]
     fn a_taken_address_is_a_bind_error_naming_it() {
         let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
         let addr = taken.local_addr().unwrap();
@@ -351,7 +443,8 @@ mod tests {
             "circulation": "paper", "obstacles": [], "settings": {}
         }))
         .unwrap();
-        let err = match LiveServer::start(addr, info, &RecordOptions::default()) {
+        let err = match LiveServer::start(addr, info, &RecordOptions::default(), FinalState::Close)
+        {
             Err(e) => e,
             Ok(_) => panic!("bound a taken address"),
         };

@@ -6,6 +6,8 @@
 // usage: node ws_client.mjs URL MODE TIMEOUT_S
 //   MODE all:    read until the server closes (or TIMEOUT_S)
 //   MODE static: stop once /world/static and one /tf arrived (a client that joins mid-run)
+//   MODE final:  stop once every topic of FINAL_TOPICS arrived (a client that joins a
+//                finished run held by --live-hold: it gets each topic's last message)
 import wsProtocol from "@foxglove/ws-protocol";
 import WebSocket from "ws";
 import protobuf from "protobufjs";
@@ -14,6 +16,14 @@ import descriptor from "protobufjs/ext/descriptor/index.js";
 const { FoxgloveClient } = wsProtocol;
 
 const [url, mode = "all", timeoutS = "60"] = process.argv.slice(2);
+const FINAL_TOPICS = [
+  "/world/static",
+  "/tf",
+  "/robots/markers",
+  "/robots/trails",
+  "/robots/state",
+  "/metrics",
+];
 const report = {
   url,
   mode,
@@ -112,6 +122,9 @@ client.on("message", ({ subscriptionId, data }) => {
     if (report.decode_errors.length < 5) report.decode_errors.push(`${d.topic}: ${e}`);
   }
   if (mode === "static" && report.world_static.count > 0 && tfChildren.size > 0) {
+    finish("client");
+  }
+  if (mode === "final" && FINAL_TOPICS.every((t) => (report.decoded[t] ?? 0) > 0)) {
     finish("client");
   }
 });

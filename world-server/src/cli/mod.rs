@@ -99,16 +99,16 @@ pub fn run(args: &RunArgs) -> Result<u8, CliError> {
     for w in &rt.warnings {
         eprintln!("warning: {w}");
     }
-    let summary = if plan.quiet {
-        runner::run(&plan, &mut Silent)
+    let finished = if plan.quiet {
+        runner::run_keeping_live(&plan, &mut Silent)
     } else {
         let mut p = Progress::new(plan.scenario.ticks(), plan.scenario.robot_count());
-        let s = runner::run(&plan, &mut p);
+        let s = runner::run_keeping_live(&plan, &mut p);
         p.finish();
         s
     }
     .map_err(|e| CliError::Failed(e.to_string()))?;
-    let mut summary = summary;
+    let mut summary = finished.summary;
     if rt.asked_priority.is_some() || rt.mlockall_asked {
         summary.rt_scheduling = Some(rt);
     }
@@ -120,11 +120,34 @@ pub fn run(args: &RunArgs) -> Result<u8, CliError> {
     if !plan.quiet {
         print!("{}", table(&summary));
     }
-    Ok(match signal.0.load(Ordering::Relaxed) {
+    // The exit code is the run's: a Ctrl-C that ends the hold afterwards is no failure.
+    let stopped_by = signal.0.load(Ordering::Relaxed);
+    if let Some(held) = finished.live {
+        hold_live(held, &plan);
+    }
+    Ok(match stopped_by {
         0 if summary.recorder.as_ref().is_some_and(|r| r.died) => 1,
         0 => 0,
         sig => 128 + sig as u8,
     })
+}
+
+/// `--live-hold`: serves the finished run's final state until Ctrl-C or the hold's time.
+fn hold_live(held: runner::HeldLive, plan: &runner::RunPlan) {
+    use std::io::Write as _;
+    let _ = std::io::stdout().flush();
+    eprintln!(
+        "live view: the run is over; still serving its final state at ws://{} (Ctrl-C to end)",
+        held.addr()
+    );
+    let stop = plan.stop.clone();
+    let report = held.hold(&|| stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)));
+    if !plan.quiet {
+        eprintln!(
+            "live view closed ({} client connection(s) in all)",
+            report.clients
+        );
+    }
 }
 
 /// An executable next to this one.

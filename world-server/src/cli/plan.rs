@@ -5,7 +5,7 @@
 use super::CliError;
 use super::args::{ProcessArgs, RunArgs};
 use crate::run::run_dir;
-use crate::run::{Agents, AgentsMode, LiveRequest, RecordRequest, RunPlan, Transport};
+use crate::run::{Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Transport};
 use crate::scenario::Scenario;
 use crate::transport::{ProcessOptions, ZenohOptions, default_join_timeout, zenoh};
 use recorder::RecordOptions;
@@ -49,6 +49,7 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
         check_writable(p)?;
     }
     let record = record(args, &scenario)?;
+    let hold = live_hold(args.live_hold)?;
     let agents = agents(args, scenario.robot_count())?;
     Ok(RunPlan {
         scenario,
@@ -61,6 +62,7 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
                 rate_hz: args.record_rate_hz,
                 ..RecordOptions::default()
             },
+            hold,
         }),
         summary: args.summary.clone(),
         quiet: args.quiet,
@@ -255,6 +257,20 @@ fn process_plan(p: &ProcessArgs, n: usize, quiet: bool) -> Result<ProcessOptions
             )
             .collect(),
     })
+}
+
+/// `--live-hold [SECONDS]`: without a value (infinity) until stopped, else a positive time.
+fn live_hold(seconds: Option<f64>) -> Result<Option<LiveHold>, CliError> {
+    match seconds {
+        None => Ok(None),
+        Some(s) if s == f64::INFINITY => Ok(Some(LiveHold::UntilStopped)),
+        Some(s) if s.is_finite() && s > 0.0 => {
+            Ok(Some(LiveHold::AtMost(Duration::from_secs_f64(s))))
+        }
+        Some(s) => Err(CliError::BadInput(format!(
+            "--live-hold must be a positive number of seconds (or no value: until Ctrl-C), got {s}"
+        ))),
+    }
 }
 
 /// `--run-id`, refused when a live server holds it; else a fresh id.

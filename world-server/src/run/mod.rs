@@ -20,7 +20,7 @@ use observe::{AgentCounts, Observers, ProgressObserver, Staleness};
 use pacing::Pacer;
 use recorder::RecordOptions;
 use recorder::WorldInfo;
-use recorder::ws::{LiveServeError, LiveServer};
+use recorder::ws::{FinalState, LiveReport, LiveServeError, LiveServer};
 use settle::{ContactObserver, SettlingObserver};
 use shared_types::AgentConfig;
 use shared_types::services::RunId;
@@ -30,7 +30,9 @@ use std::time::Duration;
 use summary::RunSummary;
 
 pub use observe::{Observer, ProgressSink, Silent, Wall};
-pub use plan::{Agents, AgentsMode, LiveRequest, RecordRequest, RunPlan, Timing, Transport};
+pub use plan::{
+    Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Timing, Transport,
+};
 
 /// A run that could not be carried out (exit code 1); bad input is refused before a run.
 #[derive(Debug, thiserror::Error)]
@@ -75,8 +77,45 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
     m
 }
 
-/// Carries out `plan`, recording it if asked.
+/// Carries out `plan`, recording it if asked; a live view closes with the run.
 pub fn run(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary, RunError> {
+    run_keeping_live(plan, progress).map(|f| f.summary)
+}
+
+/// A finished run, and its live view while `--live-hold` keeps it serving the final state.
+pub struct Finished {
+    pub summary: RunSummary,
+    pub live: Option<HeldLive>,
+}
+
+/// A finished run's live view, serving its final state until [`hold`](Self::hold) ends
+/// (dropping it closes it at once).
+pub struct HeldLive {
+    server: LiveServer,
+    hold: LiveHold,
+}
+
+impl HeldLive {
+    pub fn addr(&self) -> std::net::SocketAddr {
+        self.server.addr()
+    }
+
+    /// Serves until `stop` says so or the hold's time is up, then closes; what it did, the
+    /// hold included.
+    pub fn hold(self, stop: &dyn Fn() -> bool) -> LiveReport {
+        let at_most = match self.hold {
+            LiveHold::UntilStopped => None,
+            LiveHold::AtMost(d) => Some(d),
+        };
+        self.server.hold(stop, at_most)
+    }
+}
+
+/// Carries out `plan`; with `--live-hold` the live view is handed back still serving.
+pub fn run_keeping_live(
+    plan: &RunPlan,
+    progress: &mut dyn ProgressSink,
+) -> Result<Finished, RunError> {
     if let Some(z) = plan.zenoh_options() {
         return run_zenoh(plan, z, progress);
     }
@@ -86,7 +125,7 @@ pub fn run(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary
     }
 }
 
-fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<RunSummary, RunError> {
+fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Finished, RunError> {
     let mut link = InProcess::new(&plan.scenario.agent_configs());
     let info = || world_info(&plan.scenario, settings(plan));
     let live = start_live(plan, info())?;
@@ -105,15 +144,14 @@ fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Run
     if let Some(r) = rec.as_mut() {
         summary.recorder = r.finish().map_err(RunError::Record)?;
     }
-    summary.live = live.map(LiveServer::finish);
-    Ok(summary)
+    Ok(end_live(plan, live, summary))
 }
 
 fn run_processes(
     plan: &RunPlan,
     p: ProcessOptions,
     progress: &mut dyn ProgressSink,
-) -> Result<RunSummary, RunError> {
+) -> Result<Finished, RunError> {
     let (run, join_timeout) = (p.run.clone(), p.join_timeout);
     let start = |configs: &[AgentConfig]| -> Result<Box<dyn AgentLink>, LinkError> {
         Ok(Box::new(ProcessAgents::start(configs, p)?))
@@ -130,7 +168,7 @@ fn run_with_agent_processes(
     join_timeout: Duration,
     start: impl FnOnce(&[AgentConfig]) -> Result<Box<dyn AgentLink>, LinkError>,
     progress: &mut dyn ProgressSink,
-) -> Result<RunSummary, RunError> {
+) -> Result<Finished, RunError> {
     let _dir = RunDir::create(run).map_err(RunError::RunDir)?;
     // Frames are always published in process runs, so a recorder can attach by hand;
     // with recording on, the server starts one and waits until it listens.
@@ -149,8 +187,25 @@ fn run_with_agent_processes(
     let mut summary = run_with_link(plan, link.as_mut(), Some(&mut tee), progress)?;
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));
-    summary.live = live.map(LiveServer::finish);
-    Ok(summary)
+    Ok(end_live(plan, live, summary))
+}
+
+/// The run's end for its live view: closed (its report in the summary), or handed back
+/// still serving when the plan holds it (its report so far in the summary).
+fn end_live(plan: &RunPlan, live: Option<LiveServer>, mut summary: RunSummary) -> Finished {
+    let hold = plan.live.as_ref().and_then(|l| l.hold);
+    let live = match (live, hold) {
+        (Some(mut server), Some(hold)) => {
+            server.drain();
+            summary.live = Some(server.report());
+            Some(HeldLive { server, hold })
+        }
+        (live, _) => {
+            summary.live = live.map(LiveServer::finish);
+            None
+        }
+    };
+    Finished { summary, live }
 }
 
 /// Starts the live view if asked, and says on stderr where to connect.
@@ -158,7 +213,12 @@ fn start_live(plan: &RunPlan, info: WorldInfo) -> Result<Option<LiveServer>, Run
     let Some(req) = &plan.live else {
         return Ok(None);
     };
-    let live = LiveServer::start(req.addr, info, &req.options)?;
+    let keep = if req.hold.is_some() {
+        FinalState::Keep
+    } else {
+        FinalState::Close
+    };
+    let live = LiveServer::start(req.addr, info, &req.options, keep)?;
     eprintln!(
         "live view: ws://{} (Foxglove or Lichtblick: Open connection -> Foxglove WebSocket)",
         live.addr()
@@ -171,7 +231,7 @@ fn run_zenoh(
     plan: &RunPlan,
     z: crate::transport::ZenohOptions,
     progress: &mut dyn ProgressSink,
-) -> Result<RunSummary, RunError> {
+) -> Result<Finished, RunError> {
     #[cfg(feature = "zenoh")]
     {
         let (run, join_timeout) = (z.process.run.clone(), z.process.join_timeout);

@@ -12,6 +12,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
 /// Where the agents run (the summary's `agents`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -87,6 +88,17 @@ pub struct LiveRequest {
     pub addr: SocketAddr,
     /// The topics' rates, as the recording's.
     pub options: RecordOptions,
+    /// Keep serving the final state after the run (`--live-hold`).
+    pub hold: Option<LiveHold>,
+}
+
+/// How long the live view serves a finished run's final state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LiveHold {
+    /// Until SIGINT or SIGTERM (the plan's stop flag).
+    UntilStopped,
+    /// Until stopped, or this long at most.
+    AtMost(Duration),
 }
 
 /// Everything a run needs, resolved.
