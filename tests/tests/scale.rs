@@ -115,6 +115,10 @@ fn a_thousand_and_twenty_four_agents_start_tick_and_stop_clean() {
         assert_eq!(r["missed_commands"], 0, "robot {}", r["id"]);
         assert_eq!(r["agent_down"], 0, "robot {}", r["id"]);
     }
+    // Every agent read its stop and exited: none was killed at the end of the grace (before
+    // the stops were windowed, the last ~130 of 1,024 stops could not be sent).
+    assert_eq!(s["teardown"]["agents_exited"], agents, "{}", s["teardown"]);
+    assert_eq!(s["teardown"]["agents_killed"], 0, "{}", s["teardown"]);
     let left = leftovers(&run, &runs);
     assert!(left.is_empty(), "left behind: {left:?}");
     let inproc = RunId::parse("scale-inproc").unwrap();

@@ -155,7 +155,24 @@ fn extras(s: &RunSummary, out: &mut String) {
     }
     realtime_rows(s, out);
     down_row(s, out);
+    teardown_row(s, out);
     not_reached_row(s, out);
+}
+
+/// Process runs: how the agents ended, so agents killed at the end are not silent.
+fn teardown_row(s: &RunSummary, out: &mut String) {
+    let Some(t) = &s.teardown else {
+        return;
+    };
+    let killed = match t.agents_killed {
+        0 => String::new(),
+        k => format!(", {k} killed when the stop grace ran out"),
+    };
+    let _ = writeln!(
+        out,
+        "  {:<18} {} exited after their stop{killed} ({:.2} s)",
+        "agents stopped", t.agents_exited, t.seconds
+    );
 }
 
 /// How many robots a list row names before it says "and N more".

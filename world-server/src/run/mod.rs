@@ -185,6 +185,7 @@ fn run_with_agent_processes(
         live: live.as_ref(),
     };
     let mut summary = run_with_link(plan, link.as_mut(), Some(&mut tee), progress)?;
+    summary.teardown = link.shut_down();
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));
     Ok(end_live(plan, live, summary))

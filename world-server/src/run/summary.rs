@@ -154,6 +154,9 @@ pub struct RunSummary {
     pub recorder: Option<recorder::RecorderReport>,
     /// The live view (`null` without `--live`): address, clients, frames sent and dropped.
     pub live: Option<recorder::ws::LiveReport>,
+    /// How the agent processes ended (`null` in-process): exited after their stop, killed
+    /// when the stop grace ran out, and how long it took.
+    pub teardown: Option<crate::transport::Teardown>,
     /// `--rt-priority` / `--mlockall`: what was asked for the tick loop and what the OS
     /// granted (absent when neither was asked).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -238,6 +241,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         staleness: None,
         recorder: None,
         live: None,
+        teardown: None,
         rt_scheduling: None,
         faults: sc.fault_defaults,
         dropped_commands: sim.dropped().iter().sum(),

@@ -34,6 +34,23 @@ pub trait AgentLink {
 
     /// Agents that went down or came back since the last call (appended to `out`).
     fn take_events(&mut self, _out: &mut Vec<LinkEvent>) {}
+
+    /// Stops the agents now (dropping the link does it too) and says how that went; `None`
+    /// for a link without agent processes.
+    fn shut_down(&mut self) -> Option<Teardown> {
+        None
+    }
+}
+
+/// How a run's agent processes ended (the summary's `teardown`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Teardown {
+    /// Spawned agents that exited by themselves after their stop.
+    pub agents_exited: usize,
+    /// Spawned agents still running when the stop grace ran out, killed (SIGKILL).
+    pub agents_killed: usize,
+    /// From the first stop until every spawned agent was reaped.
+    pub seconds: f64,
 }
 
 /// A change in an agent's availability.

@@ -8,7 +8,7 @@
 //! takes the newest command it has.
 
 use super::roster::{self, State};
-use super::{AgentLink, LinkError, LinkEvent, LinkEventKind};
+use super::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
 use crate::run::run_dir;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::*;
@@ -86,6 +86,11 @@ const FDS_PER_JOINING: u64 = 5;
 /// At most this many agents join at once during the start, which bounds what the control
 /// publishers of joining agents cost.
 const MAX_JOINING: usize = 128;
+/// At most this many stopping agents hold a control publisher at once (the budget of the
+/// joining ones: the run's end needs no more open files than its start).
+const MAX_STOPPING: usize = MAX_JOINING;
+/// How often the end of a run looks for stopped agents that have exited.
+const STOP_POLL: Duration = Duration::from_millis(1);
 /// Open files the server holds besides its agents (recorder, logs, iceoryx2's own).
 const FDS_BASE: u64 = 256;
 
@@ -284,6 +289,11 @@ impl AgentLink for ProcessAgents {
         if let Some(s) = self.session.as_mut() {
             out.append(&mut s.events);
         }
+    }
+
+    fn shut_down(&mut self) -> Option<Teardown> {
+        let mut session = self.session.take()?;
+        Some(session.shut_down())
     }
 }
 
@@ -616,13 +626,72 @@ impl Drop for Session {
     /// per node), while the run's `RunDir` removes the whole root and every shared-memory
     /// object of the run at once.
     fn drop(&mut self) {
-        // Agents that are down get no stop (and keep no control service alive).
-        for r in self.robots.iter_mut().filter(|r| r.state != State::Down) {
-            let _ = r
-                .ports
-                .send_control(&self.node, &self.opts.run, Control::stop());
+        self.shut_down();
+    }
+}
+
+impl Session {
+    /// Stops and reaps the agents (once; later calls report nothing new).
+    fn shut_down(&mut self) -> Teardown {
+        let start = Instant::now();
+        let deadline = start + stop_grace(self.robots.len());
+        let exited = self.stop_all(deadline);
+        let left = deadline.saturating_duration_since(Instant::now());
+        let reaped = roster::reap_spawned(&mut self.robots, left);
+        Teardown {
+            agents_exited: exited + reaped.on_time,
+            agents_killed: reaped.late,
+            seconds: start.elapsed().as_secs_f64(),
         }
-        let grace = stop_grace(self.robots.len());
-        roster::reap_spawned(&mut self.robots, grace);
+    }
+
+    /// Sends every agent that is not down its stop, holding at most [`MAX_STOPPING`]
+    /// control publishers at once: a stop needs its publisher until the agent has read it
+    /// (a sample goes with its publisher), and all of them at once would not fit the
+    /// open-file budget at 1,024 agents (the last stops failed, and their agents were
+    /// killed at the end of the grace). A spawned agent's publisher is let go once its
+    /// process has exited; an agent started by hand keeps its publisher to the end.
+    /// Returns how many spawned agents exited meanwhile.
+    fn stop_all(&mut self, deadline: Instant) -> usize {
+        let mut queue: std::collections::VecDeque<usize> = (0..self.robots.len())
+            .filter(|&i| self.robots[i].state != State::Down)
+            .collect();
+        let mut stopping: Vec<usize> = Vec::with_capacity(MAX_STOPPING);
+        let mut exited = 0;
+        while !(queue.is_empty() && stopping.is_empty()) && Instant::now() < deadline {
+            while stopping.len() < MAX_STOPPING
+                && let Some(i) = queue.pop_front()
+            {
+                let r = &mut self.robots[i];
+                let _ = r
+                    .ports
+                    .send_control(&self.node, &self.opts.run, Control::stop());
+                if r.child.is_some() {
+                    stopping.push(i);
+                }
+            }
+            let before = stopping.len();
+            stopping.retain(|&i| !self.robots[i].exited_after_stop());
+            exited += before - stopping.len();
+            if !stopping.is_empty() {
+                std::thread::sleep(STOP_POLL);
+            }
+        }
+        exited
+    }
+}
+
+impl Robot {
+    /// Whether the spawned agent has exited (reaped here); its control publisher is let go.
+    fn exited_after_stop(&mut self) -> bool {
+        let gone = self
+            .child
+            .as_mut()
+            .is_none_or(|c| !matches!(c.try_wait(), Ok(None)));
+        if gone {
+            self.child = None;
+            self.ports.release_control();
+        }
+        gone
     }
 }

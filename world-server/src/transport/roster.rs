@@ -56,9 +56,9 @@ pub(super) fn await_commands(
 
 /// Reaps every agent process this server spawned within one shared `grace` (SIGKILL for
 /// any still running after it).
-pub(super) fn reap_spawned<S: Slot>(robots: &mut [S], grace: Duration) {
+pub(super) fn reap_spawned<S: Slot>(robots: &mut [S], grace: Duration) -> children::Reaped {
     let running: Vec<Child> = robots.iter_mut().filter_map(|r| r.child().take()).collect();
-    children::reap_all(running, grace, Late::Kill);
+    children::reap_all(running, grace, Late::Kill)
 }
 
 /// Fails with the first spawned agent that exited before it joined (it never will).

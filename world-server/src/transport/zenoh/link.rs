@@ -4,7 +4,7 @@ use super::ZenohOptions;
 use super::session::{Declared, Incoming};
 use crate::transport::process::{forward_stderr, stop_grace};
 use crate::transport::roster::{self, State};
-use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind};
+use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
 use shared_types::children;
 use shared_types::wire;
 use shared_types::{AgentConfig, Command, Sensing};
@@ -51,6 +51,8 @@ pub struct ZenohAgents {
     warned: std::collections::BTreeSet<String>,
     buf: Vec<u8>,
     joined_after: Duration,
+    /// The agents were stopped (`shut_down`): the drop only closes the session.
+    shut: bool,
     // Last: publishers and subscribers go before the session.
     declared: Declared,
 }
@@ -81,6 +83,7 @@ impl ZenohAgents {
             warned: Default::default(),
             buf: Vec::with_capacity(512),
             joined_after: Duration::ZERO,
+            shut: false,
             declared,
         };
         if !me.opts.external {
@@ -342,20 +345,34 @@ impl AgentLink for ZenohAgents {
     fn take_events(&mut self, out: &mut Vec<LinkEvent>) {
         out.append(&mut self.events);
     }
-}
 
-impl Drop for ZenohAgents {
     /// Tells every agent to stop, then waits (one shared grace period) until the spawned
     /// agents are reaped and every agent's token is gone, so external agents get the stop
     /// before the session closes.
-    fn drop(&mut self) {
+    fn shut_down(&mut self) -> Option<Teardown> {
+        if std::mem::replace(&mut self.shut, true) {
+            return None;
+        }
+        let start = Instant::now();
         let stop = wire::encode_stop();
         for p in &self.declared.control {
             let _ = p.put(stop.as_slice()).wait();
         }
         let grace = stop_grace(self.robots.len());
-        let deadline = Instant::now() + grace;
-        roster::reap_spawned(&mut self.robots, grace);
+        let deadline = start + grace;
+        let reaped = roster::reap_spawned(&mut self.robots, grace);
+        self.await_tokens_gone(deadline);
+        Some(Teardown {
+            agents_exited: reaped.on_time,
+            agents_killed: reaped.late,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+impl ZenohAgents {
+    /// Until `deadline`, marks down every agent whose liveliness token goes.
+    fn await_tokens_gone(&mut self, deadline: Instant) {
         while self.robots.iter().any(|r| r.state == State::Live) {
             let now = Instant::now();
             if now >= deadline {
@@ -371,6 +388,12 @@ impl Drop for ZenohAgents {
                 Err(_) => break,
             }
         }
+    }
+}
+
+impl Drop for ZenohAgents {
+    fn drop(&mut self) {
+        self.shut_down();
         let _ = self.declared.session.close().wait();
     }
 }
