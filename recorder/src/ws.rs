@@ -138,13 +138,14 @@ impl Queue {
 pub enum FinalState {
     /// Nothing: `finish` closes the connections (`--live`).
     Close,
-    /// The last message of every topic, for [`LiveServer::hold`] (`--live-hold`).
+    /// The last message of every snapshot topic, for [`LiveServer::hold`] (`--live-hold`).
     Keep,
 }
 
 /// The last message (log time, bytes) of each latched topic, for clients that subscribe
-/// later: `/world/static` always, every topic with [`FinalState::Keep`]. Each message is a
-/// complete snapshot of its topic, so the last ones are the whole current state.
+/// later: `/world/static` always, with [`FinalState::Keep`] every topic but `/events`.
+/// Those messages are complete snapshots of their topics, so the last ones are the whole
+/// current state; an event is one event, and an old one is no state.
 struct Latch {
     all: bool,
     last: Mutex<[Option<Latched>; Topic::ALL.len()]>,
@@ -162,7 +163,7 @@ impl Latch {
     }
 
     fn latches(&self, topic: Topic) -> bool {
-        topic == Topic::World || self.all
+        topic == Topic::World || (self.all && topic != Topic::Events)
     }
 
     /// Keeps `data` as the topic's last message, reusing the buffer of the one before.
@@ -429,7 +430,13 @@ mod tests {
             keep.keep(Topic::Markers, t, data);
         }
         assert_eq!(keep.last(Topic::Markers), Some((2, b"last".to_vec())));
-        assert!(Topic::ALL.iter().all(|&t| keep.latches(t)));
+        assert!(
+            Topic::ALL
+                .iter()
+                .all(|&t| keep.latches(t) == (t != Topic::Events))
+        );
+        keep.keep(Topic::Events, 3, b"an event");
+        assert_eq!(keep.last(Topic::Events), None, "an old event is no state");
     }
 
     #[test]

@@ -20,6 +20,7 @@ const FINAL_TOPICS = [
   "/world/static",
   "/tf",
   "/robots/markers",
+  "/robots/sensing",
   "/robots/trails",
   "/robots/state",
   "/metrics",

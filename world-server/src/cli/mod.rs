@@ -123,6 +123,10 @@ pub fn run(args: &RunArgs) -> Result<u8, CliError> {
     // The exit code is the run's: a Ctrl-C that ends the hold afterwards is no failure.
     let stopped_by = signal.0.load(Ordering::Relaxed);
     if let Some(held) = finished.live {
+        // A run stopped early is held too: the next signal ends the hold.
+        if let Some(stop) = &plan.stop {
+            stop.store(false, Ordering::Relaxed);
+        }
         hold_live(held, &plan);
     }
     Ok(match stopped_by {

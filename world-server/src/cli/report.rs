@@ -161,7 +161,8 @@ fn extras(s: &RunSummary, out: &mut String) {
 
 /// Process runs: how the agents ended, so agents killed at the end are not silent.
 fn teardown_row(s: &RunSummary, out: &mut String) {
-    let Some(t) = &s.teardown else {
+    // Agents started by hand (`--spawn-skip`) are neither waited for nor counted.
+    let Some(t) = s.teardown.filter(|t| t.agents_exited + t.agents_killed > 0) else {
         return;
     };
     let killed = match t.agents_killed {

@@ -42,14 +42,17 @@ pub trait AgentLink {
     }
 }
 
-/// How a run's agent processes ended (the summary's `teardown`).
+/// How a run's agent processes ended (the summary's `teardown`). Only agents this server
+/// spawned are counted; agents started by hand or elsewhere have no process here.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Teardown {
-    /// Spawned agents that exited by themselves after their stop.
+    /// Spawned agents that exited by themselves once the run ended (after their stop; one
+    /// that died unnoticed in the last tick counts here too).
     pub agents_exited: usize,
     /// Spawned agents still running when the stop grace ran out, killed (SIGKILL).
     pub agents_killed: usize,
-    /// From the first stop until every spawned agent was reaped.
+    /// From the first stop until every spawned agent was reaped (over Zenoh: and every
+    /// agent's liveliness token was gone, or the grace ran out).
     pub seconds: f64,
 }
 

@@ -89,8 +89,14 @@ const MAX_JOINING: usize = 128;
 /// At most this many stopping agents hold a control publisher at once (the budget of the
 /// joining ones: the run's end needs no more open files than its start).
 const MAX_STOPPING: usize = MAX_JOINING;
-/// How often the end of a run looks for stopped agents that have exited.
-const STOP_POLL: Duration = Duration::from_millis(1);
+/// How often the end of a run looks for stopped agents that have exited: from this...
+const STOP_POLL_MIN: Duration = Duration::from_micros(200);
+/// ...doubling while none exits, up to this.
+const STOP_POLL_MAX: Duration = Duration::from_millis(5);
+/// How long a stopped agent keeps its place among the [`MAX_STOPPING`]: an agent reads
+/// its control service at once when woken and at least every 100 ms
+/// (`robot_agent::link::LIVENESS_POLL`), so ten times that leaves room for a loaded host.
+const STOP_PATIENCE: Duration = Duration::from_secs(1);
 /// Open files the server holds besides its agents (recorder, logs, iceoryx2's own).
 const FDS_BASE: u64 = 256;
 
@@ -218,6 +224,8 @@ struct Session {
     last_liveness: Instant,
     /// From the start of `start` until every agent had joined.
     joined_after: Duration,
+    /// The agents were stopped (`shut_down` runs once: a drop after it does nothing).
+    shut: bool,
     // Field order is drop order: ports above, the node last.
     node: Node<Ipc>,
 }
@@ -291,9 +299,11 @@ impl AgentLink for ProcessAgents {
         }
     }
 
+    /// Stops the agents, then drops the session (its ports, then the node).
     fn shut_down(&mut self) -> Option<Teardown> {
-        let mut session = self.session.take()?;
-        Some(session.shut_down())
+        let teardown = self.session.as_mut()?.shut_down();
+        self.session = None;
+        teardown
     }
 }
 
@@ -328,6 +338,7 @@ impl Session {
             events: Vec::new(),
             last_liveness: Instant::now(),
             joined_after: Duration::ZERO,
+            shut: false,
             node,
         };
         // Robot by robot: its services, then its agent, which starts while the server goes
@@ -631,33 +642,40 @@ impl Drop for Session {
 }
 
 impl Session {
-    /// Stops and reaps the agents (once; later calls report nothing new).
-    fn shut_down(&mut self) -> Teardown {
+    /// Stops and reaps the agents; `None` when they were stopped already.
+    fn shut_down(&mut self) -> Option<Teardown> {
+        if std::mem::replace(&mut self.shut, true) {
+            return None;
+        }
         let start = Instant::now();
         let deadline = start + stop_grace(self.robots.len());
         let exited = self.stop_all(deadline);
         let left = deadline.saturating_duration_since(Instant::now());
         let reaped = roster::reap_spawned(&mut self.robots, left);
-        Teardown {
+        Some(Teardown {
             agents_exited: exited + reaped.on_time,
             agents_killed: reaped.late,
             seconds: start.elapsed().as_secs_f64(),
-        }
+        })
     }
 
-    /// Sends every agent that is not down its stop, holding at most [`MAX_STOPPING`]
-    /// control publishers at once: a stop needs its publisher until the agent has read it
-    /// (a sample goes with its publisher), and all of them at once would not fit the
-    /// open-file budget at 1,024 agents (the last stops failed, and their agents were
-    /// killed at the end of the grace). A spawned agent's publisher is let go once its
-    /// process has exited; an agent started by hand keeps its publisher to the end.
-    /// Returns how many spawned agents exited meanwhile.
+    /// Sends every agent that is not down its stop, with at most [`MAX_STOPPING`] stops
+    /// waiting at once. A stop needs its control publisher until the agent has read it (a
+    /// sample goes with its publisher), and all of them at once would not fit the open-file
+    /// budget at 1,024 agents (the last stops failed, and their agents were killed at the
+    /// end of the grace). A spawned agent's publisher is let go once its process has
+    /// exited, or after [`STOP_PATIENCE`] (a live agent has read its stop by then; a hung
+    /// one never will, and is killed at the end of the grace), so hung agents cannot hold
+    /// back the others' stops. Agents started by hand keep their publishers, and get
+    /// [`STOP_PATIENCE`] to read their stop before the session ends. Returns how many
+    /// spawned agents exited meanwhile.
     fn stop_all(&mut self, deadline: Instant) -> usize {
         let mut queue: std::collections::VecDeque<usize> = (0..self.robots.len())
             .filter(|&i| self.robots[i].state != State::Down)
             .collect();
-        let mut stopping: Vec<usize> = Vec::with_capacity(MAX_STOPPING);
-        let mut exited = 0;
+        let mut stopping: Vec<(usize, Instant)> = Vec::with_capacity(MAX_STOPPING);
+        let (mut exited, mut by_hand) = (0, false);
+        let mut pause = STOP_POLL_MIN;
         while !(queue.is_empty() && stopping.is_empty()) && Instant::now() < deadline {
             while stopping.len() < MAX_STOPPING
                 && let Some(i) = queue.pop_front()
@@ -666,16 +684,31 @@ impl Session {
                 let _ = r
                     .ports
                     .send_control(&self.node, &self.opts.run, Control::stop());
-                if r.child.is_some() {
-                    stopping.push(i);
+                match r.child {
+                    Some(_) => stopping.push((i, Instant::now())),
+                    None => by_hand = true,
                 }
             }
             let before = stopping.len();
-            stopping.retain(|&i| !self.robots[i].exited_after_stop());
+            stopping.retain(|&(i, _)| !self.robots[i].exited_after_stop());
             exited += before - stopping.len();
-            if !stopping.is_empty() {
-                std::thread::sleep(STOP_POLL);
-            }
+            stopping.retain(|&(i, sent)| {
+                let waiting = sent.elapsed() < STOP_PATIENCE;
+                if !waiting {
+                    self.robots[i].ports.release_control();
+                }
+                waiting
+            });
+            pause = if stopping.len() < before {
+                STOP_POLL_MIN
+            } else {
+                (pause * 2).min(STOP_POLL_MAX)
+            };
+            std::thread::sleep(pause);
+        }
+        if by_hand {
+            let left = deadline.saturating_duration_since(Instant::now());
+            std::thread::sleep(STOP_PATIENCE.min(left));
         }
         exited
     }
