@@ -185,9 +185,10 @@ pub struct RunArgs {
     /// Foxglove WebSocket. A viewer never slows the run: frames it cannot take are dropped.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = recorder::ws::DEFAULT_ADDR)]
     pub live: Option<std::net::SocketAddr>,
-    /// After the run, keep the live view serving its final state (every topic's last
-    /// message, also to viewers that connect late) until Ctrl-C, or for SECONDS at most.
-    /// The summary and table come first; Ctrl-C then ends the hold, not the run (exit 0).
+    /// After the run, keep the live view serving its final state (every snapshot topic's
+    /// last message, also to viewers that connect late; not `/events`) until Ctrl-C, or for
+    /// SECONDS at most. The summary and table come first; the exit code stays the run's. A
+    /// run stopped early by Ctrl-C is held too, until the next Ctrl-C.
     #[arg(long, value_name = "SECONDS", num_args = 0..=1, default_missing_value = "inf", requires = "live", allow_negative_numbers = true)]
     pub live_hold: Option<f64>,
     /// Write the run summary as JSON to this file.
