@@ -9,6 +9,11 @@ use std::path::{Path, PathBuf};
 use world_server::run::summary::RunSummary;
 use world_server::scenario::{Overrides, Scenario};
 
+/// Command-line words as the `OsStr`s `Command::args` and [`LiveRun::start`] take.
+pub fn os<'a>(args: &[&'a str]) -> Vec<&'a std::ffi::OsStr> {
+    args.iter().map(|a| std::ffi::OsStr::new(*a)).collect()
+}
+
 /// The repository root.
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

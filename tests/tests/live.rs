@@ -5,7 +5,7 @@
 //! never reads leaves a lockstep run's digest as it is without `--live`; a taken port is
 //! refused with a clear message. `--live` goes with `--record` in both agent modes here.
 
-use rendezvous_tests::{LiveRun, Scratch, bin, scenario_path, ws_client, ws_client_report};
+use rendezvous_tests::{LiveRun, Scratch, bin, os, scenario_path, ws_client, ws_client_report};
 use serde_json::Value;
 use std::ffi::OsStr;
 use std::io::{Read, Write};
@@ -28,10 +28,6 @@ const TOPICS: [(&str, &str); 8] = [
 fn summary(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).expect("summary written"))
         .expect("summary JSON")
-}
-
-fn os(args: &[&'static str]) -> Vec<&'static OsStr> {
-    args.iter().map(|a| OsStr::new(*a)).collect()
 }
 
 /// The robots named in a list of ids like `robot_3` or `robot/3`.

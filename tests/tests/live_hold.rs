@@ -5,10 +5,9 @@
 //! SECONDS ends by itself, and nothing of the run is left behind.
 
 use rendezvous_tests::{
-    LiveRun, Scratch, assert_nothing_left, kill, read_json, scenario_path, wait_until, ws_client,
+    LiveRun, Scratch, assert_nothing_left, kill, os, scenario_path, wait_until, ws_client,
     ws_client_report,
 };
-use std::ffi::OsStr;
 use std::time::{Duration, Instant};
 
 #[test]
@@ -17,34 +16,21 @@ fn a_viewer_that_comes_after_the_run_gets_its_final_state() {
     let sum = dir.path("summary.json");
     let run_id = format!("lh{}", std::process::id());
     let scenario = scenario_path("sec7-comparison");
-    let args: Vec<&OsStr> = [
-        scenario.as_os_str(),
-        OsStr::new("--duration"),
-        OsStr::new("2"),
-        OsStr::new("--no-record"),
-        OsStr::new("--quiet"),
-        OsStr::new("--run-id"),
-        OsStr::new(&run_id),
-        OsStr::new("--live-hold"),
-        OsStr::new("120"),
-        OsStr::new("--summary"),
-        sum.as_os_str(),
-    ]
-    .to_vec();
+    let mut args = vec![scenario.as_os_str()];
+    args.extend(os(&[
+        "--duration",
+        "2",
+        "--no-record",
+        "--quiet",
+        "--run-id",
+        &run_id,
+    ]));
+    args.extend(os(&["--live-hold", "120", "--summary"]));
+    args.push(sum.as_os_str());
     rendezvous_tests::ws_client_dir();
     let run = LiveRun::start(&args, &dir.path("runs"));
     // The summary is written when the run ends, before the hold.
-    let written = || {
-        std::fs::read_to_string(&sum)
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-            .is_some()
-    };
-    assert!(
-        wait_until(Duration::from_secs(60), written),
-        "the run never ended"
-    );
-    let s = read_json(&sum);
+    let s = summary_when_written(&sum);
     assert_eq!(s["live"]["clients"], 0, "no viewer during the run");
     let ticks = s["ticks"].as_u64().unwrap();
 
@@ -122,19 +108,16 @@ fn a_run_stopped_by_ctrl_c_is_held_until_the_next_one() {
     let dir = Scratch::new("live-hold-int");
     let sum = dir.path("summary.json");
     let scenario = scenario_path("sec7-comparison");
-    let args: Vec<&OsStr> = [
-        scenario.as_os_str(),
-        OsStr::new("--agents"),
-        OsStr::new("in-process"),
-        OsStr::new("--mode"),
-        OsStr::new("realtime"),
-        OsStr::new("--no-record"),
-        OsStr::new("--quiet"),
-        OsStr::new("--live-hold"),
-        OsStr::new("--summary"),
-        sum.as_os_str(),
-    ]
-    .to_vec();
+    let mut args = vec![scenario.as_os_str()];
+    args.extend(os(&[
+        "--agents",
+        "in-process",
+        "--mode",
+        "realtime",
+        "--no-record",
+    ]));
+    args.extend(os(&["--quiet", "--live-hold", "--summary"]));
+    args.push(sum.as_os_str());
     rendezvous_tests::ws_client_dir();
     let run = LiveRun::start(&args, &dir.path("runs"));
     std::thread::sleep(Duration::from_millis(1500));
@@ -166,15 +149,14 @@ fn a_run_stopped_by_ctrl_c_is_held_until_the_next_one() {
 fn a_hold_of_seconds_ends_by_itself() {
     let dir = Scratch::new("live-hold-secs");
     let scenario = scenario_path("fig6-modified-single");
-    let args: Vec<&OsStr> = [
-        scenario.as_os_str(),
-        OsStr::new("--agents"),
-        OsStr::new("in-process"),
-        OsStr::new("--no-record"),
-        OsStr::new("--live-hold"),
-        OsStr::new("1"),
-    ]
-    .to_vec();
+    let mut args = vec![scenario.as_os_str()];
+    args.extend(os(&[
+        "--agents",
+        "in-process",
+        "--no-record",
+        "--live-hold",
+        "1",
+    ]));
     let started = Instant::now();
     let run = LiveRun::start(&args, &dir.path("runs"));
     let (status, stderr) = run.wait();

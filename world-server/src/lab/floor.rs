@@ -130,13 +130,8 @@ pub fn sweep_stale() -> super::Swept {
     ids.retain(|id| creator(id).is_some_and(|pid| !process_alive(pid)));
     let mut swept = super::Swept::default();
     for id in ids {
-        let left = id.remove();
-        let list = if left.is_empty() {
-            &mut swept.removed
-        } else {
-            &mut swept.kept
-        };
-        list.push(id.0);
+        let removed = id.remove().is_empty();
+        swept.note(id.0, removed);
     }
     swept
 }

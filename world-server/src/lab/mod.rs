@@ -23,3 +23,14 @@ pub struct Swept {
     pub removed: Vec<String>,
     pub kept: Vec<String>,
 }
+
+impl Swept {
+    /// Notes `name` as removed, or as kept when its removal failed.
+    fn note(&mut self, name: String, removed: bool) {
+        if removed {
+            self.removed.push(name);
+        } else {
+            self.kept.push(name);
+        }
+    }
+}

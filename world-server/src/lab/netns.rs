@@ -123,11 +123,8 @@ pub fn sweep_stale() -> super::Swept {
         // `ip netns list` prints `name` or `name (id: N)`.
         let name = line.split_whitespace().next().unwrap_or("");
         if creator(name).is_some_and(|pid| !process_alive(pid)) {
-            let list = match ip(&["netns", "del", name]) {
-                Ok(()) => &mut swept.removed,
-                Err(_) => &mut swept.kept,
-            };
-            list.push(name.to_string());
+            let removed = ip(&["netns", "del", name]).is_ok();
+            swept.note(name.to_string(), removed);
         }
     }
     swept

@@ -56,6 +56,22 @@ pub struct Teardown {
     pub seconds: f64,
 }
 
+impl Teardown {
+    /// From a teardown that began at `start`: the agents that exited while their stops went
+    /// out, and what the reaper found after.
+    pub(crate) fn since(
+        start: std::time::Instant,
+        exited: usize,
+        reaped: shared_types::children::Reaped,
+    ) -> Self {
+        Self {
+            agents_exited: exited + reaped.on_time,
+            agents_killed: reaped.late,
+            seconds: start.elapsed().as_secs_f64(),
+        }
+    }
+}
+
 /// A change in an agent's availability.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LinkEvent {

@@ -652,11 +652,7 @@ impl Session {
         let exited = self.stop_all(deadline);
         let left = deadline.saturating_duration_since(Instant::now());
         let reaped = roster::reap_spawned(&mut self.robots, left);
-        Some(Teardown {
-            agents_exited: exited + reaped.on_time,
-            agents_killed: reaped.late,
-            seconds: start.elapsed().as_secs_f64(),
-        })
+        Some(Teardown::since(start, exited, reaped))
     }
 
     /// Sends every agent that is not down its stop, with at most [`MAX_STOPPING`] stops

@@ -362,11 +362,7 @@ impl AgentLink for ZenohAgents {
         let deadline = start + grace;
         let reaped = roster::reap_spawned(&mut self.robots, grace);
         self.await_tokens_gone(deadline);
-        Some(Teardown {
-            agents_exited: reaped.on_time,
-            agents_killed: reaped.late,
-            seconds: start.elapsed().as_secs_f64(),
-        })
+        Some(Teardown::since(start, 0, reaped))
     }
 }
 
