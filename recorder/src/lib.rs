@@ -14,6 +14,7 @@ pub mod info;
 pub mod json;
 pub mod layout;
 pub mod live;
+pub mod options;
 pub mod plot;
 pub mod read;
 pub mod recording;
@@ -28,5 +29,6 @@ pub mod ws_shim;
 
 pub use error::RecordError;
 pub use info::{ObstacleInfo, RecorderReport, WorldInfo};
-pub use recording::{RecordOptions, Recording};
+pub use options::RecordOptions;
+pub use recording::Recording;
 pub use writer::Existing;

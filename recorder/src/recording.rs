@@ -6,37 +6,12 @@
 use crate::info::{RecorderReport, WorldInfo};
 use crate::stream::TopicStream;
 use crate::topics::{Outlet, Topic};
-use crate::writer::{Existing, McapSink, WriteError, log_time};
+use crate::writer::{McapSink, WriteError, log_time};
 use shared_types::frame::{FrameHeader, RobotFrame};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Topic rates, in simulated Hz.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RecordOptions {
-    /// `/tf`, `/robots/markers`, `/robots/state`, `/metrics`.
-    pub rate_hz: f64,
-    pub sensing_hz: f64,
-    pub trail_hz: f64,
-    /// How often a trail takes a point, and how much history it shows.
-    pub trail_sample_hz: f64,
-    pub trail_seconds: f64,
-    /// What to do when the file's name is taken.
-    pub existing: Existing,
-}
-
-impl Default for RecordOptions {
-    fn default() -> Self {
-        Self {
-            rate_hz: 20.0,
-            sensing_hz: 5.0,
-            trail_hz: 2.0,
-            trail_sample_hz: 5.0,
-            trail_seconds: 60.0,
-            existing: Existing::Refuse,
-        }
-    }
-}
+pub use crate::options::RecordOptions;
 
 /// Attachment holding the [`WorldInfo`] as JSON (what `recorder plot` draws).
 pub const WORLD_ATTACHMENT: &str = "world.json";

@@ -7,7 +7,7 @@
 
 use crate::info::WorldInfo;
 use crate::json;
-use crate::recording::RecordOptions;
+use crate::options::RecordOptions;
 use crate::scene;
 use crate::topics::{Outlet, Topic};
 use crate::writer::{WriteError, log_time};

@@ -2,56 +2,11 @@
 
 use crate::follow_wall::FollowWall;
 use crate::orca::orca;
-use crate::tasks::AvoidTask;
-use crate::vector::{V2, saturate, to_point, to_vec};
+use crate::vector::{saturate, to_point};
 use crate::{go_to_goal::go_to_goal, modified_nsb::modified_nsb, nsb::nsb, robust_nsb::robust_nsb};
-use shared_types::{
-    AgentConfig, Command, ControllerKind, ControllerParams, MAX_NEIGHBOURS, Mode, Point2, Sensing,
-};
+use shared_types::{AgentConfig, Command, ControllerKind, Mode, Point2, Sensing};
 
-/// What a robot perceives, in the form the control laws use: derived from its sensing and
-/// its goal only.
-#[derive(Debug, Clone, Copy)]
-pub struct Perception {
-    pub x: V2,
-    pub goal: V2,
-    /// Nearest obstacle within the sensing range (not necessarily within `d`).
-    pub obstacle: Option<AvoidTask>,
-    /// Nearest robot within the sensing range.
-    pub neighbour: Option<AvoidTask>,
-    /// Every sensed robot, nearest first (`neighbour` is the first).
-    pub neighbours: [Option<AvoidTask>; MAX_NEIGHBOURS],
-}
-
-impl Perception {
-    pub fn new(config: &AgentConfig, sensing: &Sensing) -> Self {
-        let x = to_vec(sensing.position);
-        let obstacle = sensing.obstacle().map(|o| AvoidTask {
-            r: to_vec(o.normal),
-            distance: o.distance,
-        });
-        let mut neighbours = [None; MAX_NEIGHBOURS];
-        for (slot, p) in neighbours.iter_mut().zip(sensing.neighbours()) {
-            *slot = Some(AvoidTask::from_robot(x, to_vec(*p), config.robot_id));
-        }
-        Self {
-            x,
-            goal: to_vec(config.goal),
-            obstacle,
-            neighbour: neighbours[0],
-            neighbours,
-        }
-    }
-
-    /// `u_GTG = Lambda_GTG (c - x)` (Eq. 19).
-    pub fn u_gtg(&self, params: &ControllerParams) -> V2 {
-        (self.goal - self.x) * params.k_gtg
-    }
-
-    pub fn dist_to_goal(&self) -> f64 {
-        (self.goal - self.x).norm()
-    }
-}
+pub use crate::perception::Perception;
 
 /// The only memory a controller keeps between ticks.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -138,7 +93,7 @@ impl Agent {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use shared_types::{Circulation, MAX_NEIGHBOURS, SensedObstacle};
+    use shared_types::{Circulation, ControllerParams, MAX_NEIGHBOURS, SensedObstacle};
 
     fn config(kind: ControllerKind, circulation: Circulation) -> AgentConfig {
         AgentConfig {

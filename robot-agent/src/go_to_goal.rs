@@ -1,6 +1,6 @@
 //! The go-to-goal baseline: no avoidance at all.
 
-use crate::controller::Perception;
+use crate::perception::Perception;
 use crate::vector::V2;
 use shared_types::{ControllerParams, Mode};
 

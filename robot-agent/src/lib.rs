@@ -14,6 +14,7 @@ pub mod link;
 mod modified_nsb;
 mod nsb;
 mod orca;
+mod perception;
 mod robust_nsb;
 #[cfg(feature = "process")]
 pub mod runtime;

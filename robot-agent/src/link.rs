@@ -5,13 +5,51 @@
 //! `zenoh`).
 
 use crate::Agent;
-use crate::runtime::{AgentError, AgentExit, Brain};
 use shared_types::{AgentConfig, Command, Sensing};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// How long one wait for sensing lasts before the agent checks its stop flag and its server.
 pub const LIVENESS_POLL: Duration = Duration::from_millis(100);
+
+/// How an agent's run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentExit {
+    /// The server said stop.
+    Stopped,
+    /// The server's process is gone.
+    ServerGone,
+    /// SIGINT or SIGTERM sent to this agent.
+    Interrupted,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum AgentError {
+    /// No such run or robot: exit code 2.
+    #[error("{0}")]
+    NoSuchRun(String),
+    /// Anything else: exit code 1.
+    #[error("{0}")]
+    Failed(String),
+}
+
+impl AgentError {
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            AgentError::NoSuchRun(_) => 2,
+            AgentError::Failed(_) => 1,
+        }
+    }
+}
+
+/// What an agent process computes per sensing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Brain {
+    /// The configured controller.
+    Controller,
+    /// Answer at once with a zero command: the transport floor for benchmarks.
+    Echo,
+}
 
 /// What a wait for sensing brought. Returned by value once per tick and never stored, so the
 /// large variant is no cost worth a heap allocation per tick.
@@ -44,14 +82,52 @@ pub trait AgentTransport {
     fn server_alive(&mut self) -> bool;
 }
 
-/// Joins as robot `id`, then answers every sensing with one command until the server stops
-/// the agent, goes away, or `stop` is set.
+/// What an agent computes from each sensing: one robot's controller. The configured
+/// controllers and the echo floor are policies ([`Brain`]); a controller of one's own is any
+/// `FnMut(&Sensing) -> Command`, run with [`drive_with`] (or `runtime::run_agent_with`). It
+/// sees this robot's sensing only, never the map or another robot's state.
+pub trait Policy {
+    fn command(&mut self, sensing: &Sensing) -> Command;
+}
+
+impl<F: FnMut(&Sensing) -> Command> Policy for F {
+    fn command(&mut self, sensing: &Sensing) -> Command {
+        self(sensing)
+    }
+}
+
+/// Runs one agent over `link`: waits for its configuration, joins, then answers every
+/// sensing with the configured controller (or the echo floor) until told to stop.
 pub fn drive(
     link: &mut dyn AgentTransport,
     id: u32,
     join_timeout: Duration,
     stop: &AtomicBool,
     brain: Brain,
+) -> Result<AgentExit, AgentError> {
+    match brain {
+        Brain::Controller => drive_with(link, id, join_timeout, stop, |config| {
+            let mut agent = Agent::new(config);
+            move |s: &Sensing| agent.step(s)
+        }),
+        Brain::Echo => drive_with(link, id, join_timeout, stop, |_| {
+            move |s: &Sensing| Command {
+                robot_id: id,
+                tick: s.tick,
+                ..Command::default()
+            }
+        }),
+    }
+}
+
+/// [`drive`] with a policy of the caller's own: `make` builds it from the robot's
+/// configuration (goal, gains, `robot_id`) once the server has sent it.
+pub fn drive_with<P: Policy>(
+    link: &mut dyn AgentTransport,
+    id: u32,
+    join_timeout: Duration,
+    stop: &AtomicBool,
+    make: impl FnOnce(AgentConfig) -> P,
 ) -> Result<AgentExit, AgentError> {
     let config = match link.configuration(join_timeout)? {
         Ok(c) => c,
@@ -64,31 +140,17 @@ pub fn drive(
         )));
     }
     link.joined()?;
-    serve(link, Agent::new(config), id, stop, brain)
+    serve(link, make(config), stop)
 }
 
-/// Per sensing one command; the stop flag and the server's liveness are checked only when
-/// a wait was quiet.
-fn serve(
+fn serve<P: Policy>(
     link: &mut dyn AgentTransport,
-    mut agent: Agent,
-    id: u32,
+    mut policy: P,
     stop: &AtomicBool,
-    brain: Brain,
 ) -> Result<AgentExit, AgentError> {
     loop {
         match link.next_sensing(LIVENESS_POLL)? {
-            Next::Sensing(s) => {
-                let c = match brain {
-                    Brain::Echo => Command {
-                        robot_id: id,
-                        tick: s.tick,
-                        ..Command::default()
-                    },
-                    Brain::Controller => agent.step(&s),
-                };
-                link.send_command(c)?;
-            }
+            Next::Sensing(s) => link.send_command(policy.command(&s))?,
             Next::Exit(exit) => return Ok(exit),
             Next::Quiet => {
                 if stop.load(Ordering::Relaxed) {

@@ -1,7 +1,7 @@
 //! The paper's modified NSB (Section 5): four modes and the follow-wall behaviour.
 
-use crate::controller::Perception;
 use crate::follow_wall::FollowWall;
+use crate::perception::Perception;
 use crate::tasks::AvoidTask;
 use crate::vector::V2;
 use shared_types::{Circulation, ControllerParams, Mode};

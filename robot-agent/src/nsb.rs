@@ -1,6 +1,6 @@
 //! Antonelli's hierarchical null-space-based behavioural control, as the paper's baseline.
 
-use crate::controller::Perception;
+use crate::perception::Perception;
 use crate::vector::V2;
 use shared_types::{ControllerParams, Mode};
 

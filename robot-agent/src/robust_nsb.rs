@@ -1,5 +1,5 @@
 //! `robust-nsb`: this project's variant of the modified NSB, built to get through the failure
-//! modes the paper's rule shows (`shared/spec/controllers.md`, and this project's map
+//! modes the paper's rule shows (`docs/controllers.md`, and this project's map
 //! benchmark). Every rule uses only the robot's own sensing and state.
 //!
 //! Differences from `modified-nsb` (which stays as the paper wrote it, for reproduction):
@@ -30,9 +30,9 @@
 //!    a crowd circling for ever; the sum is the gradient of one potential shared by the swarm,
 //!    so the crowd settles (docs/settling.md).
 
-use crate::controller::Perception;
 use crate::follow_wall::{FollowWall, Turn};
 use crate::modified_nsb::{next_follow, with_obstacle_priority};
+use crate::perception::Perception;
 use crate::tasks::AvoidTask;
 use crate::vector::{V2, rot_ccw, rot_cw};
 use shared_types::{Circulation, ControllerParams, Mode};

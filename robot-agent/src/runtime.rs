@@ -11,6 +11,7 @@
 //! of its own, so a terminal's Ctrl-C reaches only the server).
 
 use crate::link::{self, AgentTransport, Next};
+pub use crate::link::{AgentError, AgentExit, Brain};
 use iceoryx2::port::listener::ListenerWaitError;
 use shared_types::contract::{self, AgentEventKind, AgentPorts, ContractError, ControlKind, Wake};
 use shared_types::services::{self, RunId};
@@ -26,47 +27,8 @@ const JOIN_POLL: Duration = Duration::from_millis(1000);
 /// How often an agent started before its robot's services exist looks again.
 const OPEN_RETRY: Duration = Duration::from_millis(20);
 
-/// How an agent's run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AgentExit {
-    /// The server said stop.
-    Stopped,
-    /// The server's process is gone.
-    ServerGone,
-    /// SIGINT or SIGTERM sent to this agent.
-    Interrupted,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum AgentError {
-    /// No such run or robot: exit code 2.
-    #[error("{0}")]
-    NoSuchRun(String),
-    /// Anything else: exit code 1.
-    #[error("{0}")]
-    Failed(String),
-}
-
-impl AgentError {
-    pub fn exit_code(&self) -> i32 {
-        match self {
-            AgentError::NoSuchRun(_) => 2,
-            AgentError::Failed(_) => 1,
-        }
-    }
-}
-
 fn failed(e: String) -> AgentError {
     AgentError::Failed(e)
-}
-
-/// What an agent process computes per sensing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Brain {
-    /// The configured controller.
-    Controller,
-    /// Answer at once with a zero command: the transport floor for benchmarks.
-    Echo,
 }
 
 /// What woke the agent (several at once when notifications coalesced).
@@ -238,6 +200,35 @@ pub fn run_agent(
     stop: &AtomicBool,
     brain: Brain,
 ) -> Result<AgentExit, AgentError> {
+    with_link(run, id, join_timeout, stop, |link| {
+        link::drive(link, id, join_timeout, stop, brain)
+    })
+}
+
+/// [`run_agent`] with a controller of the caller's own (see [`link::Policy`]): `make` builds
+/// it from the robot's configuration. This is how a controller written outside this crate
+/// runs as a process agent (`examples/custom-controller`).
+pub fn run_agent_with<P: link::Policy>(
+    run: &RunId,
+    id: u32,
+    join_timeout: Duration,
+    stop: &AtomicBool,
+    make: impl FnOnce(AgentConfig) -> P,
+) -> Result<AgentExit, AgentError> {
+    with_link(run, id, join_timeout, stop, |link| {
+        link::drive_with(link, id, join_timeout, stop, make)
+    })
+}
+
+/// Opens robot `id`'s ports in `run` (waiting for them while the server lives) and hands the
+/// link to `f`.
+fn with_link<T>(
+    run: &RunId,
+    id: u32,
+    join_timeout: Duration,
+    stop: &AtomicBool,
+    f: impl FnOnce(&mut Link<'_>) -> Result<T, AgentError>,
+) -> Result<T, AgentError> {
     if services::live_server_pid(run).is_none() {
         return Err(AgentError::NoSuchRun(format!(
             "no world server is running run {run} (no live server in {})",
@@ -269,6 +260,6 @@ pub fn run_agent(
         stop,
         woken: Woken::ALL,
     };
-    link::drive(&mut link, id, join_timeout, stop, brain)
+    f(&mut link)
     // The ports, then the node, are dropped here: the agent's iceoryx2 files go with them.
 }

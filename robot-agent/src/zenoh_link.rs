@@ -8,7 +8,7 @@
 //! server is gone.
 
 use crate::link::{self, AgentTransport, Next};
-use crate::runtime::{AgentError, AgentExit, Brain};
+use crate::link::{AgentError, AgentExit, Brain};
 use shared_types::services::RunId;
 use shared_types::wire::{self, keys};
 use shared_types::{AgentConfig, Command};

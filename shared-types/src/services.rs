@@ -1,7 +1,6 @@
 //! The names and places of a run: its id, its directory, its iceoryx2 root, and whether its
 //! server still lives. The iceoryx2 services themselves are declared in
-//! [`contract`](crate::contract) (feature `ipc`); their names and the run's iceoryx2
-//! configuration are re-exported here for the code that used them from this module.
+//! [`contract`](crate::contract) (feature `ipc`), which builds on these names.
 //!
 //! Each run has its own id; it becomes the iceoryx2 prefix (`rdv_<id>_`, for `/dev/shm`) and
 //! the root path, so two runs, or tests running in parallel, never see each other. The root
@@ -15,9 +14,6 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-
-#[cfg(feature = "ipc")]
-pub use crate::contract::{command, command_ready, config, frames, iox_config, sense};
 
 /// Environment variable that moves every run's directory (default: the temp dir).
 pub const RUNS_DIR_ENV: &str = "RENDEZVOUS_RUNS_DIR";
