@@ -5,9 +5,9 @@ mod command;
 pub use command::{
     output, read_json, run_summary, scenario_file, stderr, stdout, succeed, tool, world_server,
 };
+use rendezvous_engine::run::summary::RunSummary;
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use std::path::{Path, PathBuf};
-use world_server::run::summary::RunSummary;
-use world_server::scenario::{Overrides, Scenario};
 
 /// Command-line words as the `OsStr`s `Command::args` and [`LiveRun::start`] take.
 pub fn os<'a>(args: &[&'a str]) -> Vec<&'a std::ffi::OsStr> {
@@ -33,7 +33,7 @@ pub fn load(name: &str, overrides: &Overrides) -> Scenario {
 
 /// Runs a scenario in-process, lockstep, unrecorded.
 pub fn run_in_process(scenario: &Scenario) -> RunSummary {
-    world_server::lab::benchmark::run_in_process(scenario)
+    rendezvous_lab::benchmark::run_in_process(scenario)
 }
 
 /// A workspace binary, built by `cargo test --workspace` before any test runs.

@@ -1,10 +1,10 @@
 //! `world-server bench --quick`: every measurement runs and the report has its structure.
 //! Timings are never asserted (the machine is shared and noisy).
 
+use rendezvous_lab::netns;
 use rendezvous_tests::{Scratch, bin};
 use serde_json::Value;
 use std::process::{Command, Stdio};
-use world_server::lab::netns;
 
 #[test]
 fn a_quick_bench_reports_every_measurement() {

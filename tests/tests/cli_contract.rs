@@ -1,4 +1,4 @@
-//! `world-server run` as `shared/spec/run-contract.md` specifies it: flags, exit codes and
+//! `world-server run` as `docs/run-contract.md` specifies it: flags, exit codes and
 //! the summary JSON field for field.
 
 use rendezvous_tests::{

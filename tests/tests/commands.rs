@@ -1,10 +1,10 @@
 //! The world refuses bad commands, counts them and holds the robot still; the others go on.
 
+use rendezvous_engine::run::{RunPlan, Silent, run_with_link};
+use rendezvous_engine::scenario::Overrides;
+use rendezvous_engine::transport::{AgentLink, InProcess, LinkError};
 use rendezvous_tests::load;
 use shared_types::{Command, Point2, Sensing};
-use world_server::run::{RunPlan, Silent, run_with_link};
-use world_server::scenario::Overrides;
-use world_server::transport::{AgentLink, InProcess, LinkError};
 
 /// Wraps the in-process agents and corrupts robot 0's commands.
 struct Corrupt {

@@ -1,7 +1,7 @@
 //! Same scenario and seed, same trajectories; a different seed, a different placement.
 
+use rendezvous_engine::scenario::Overrides;
 use rendezvous_tests::{load, run_in_process};
-use world_server::scenario::Overrides;
 
 #[test]
 fn same_scenario_and_seed_give_the_same_digest() {

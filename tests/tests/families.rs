@@ -2,12 +2,12 @@
 //! deterministic per seed, its obstacles meet the parameters the issue states, `open` is
 //! byte for byte the original generator, and `benchmark --families` writes its tables.
 
+use rendezvous_engine::geometry::{ObstacleMap, ObstacleSpec};
+use rendezvous_engine::scenario::{Overrides, Scenario};
+use rendezvous_lab::maps::families::{self, D, Family};
 use rendezvous_tests::{Scratch, output, succeed, tool};
 use shared_types::Point2;
 use std::path::Path;
-use world_server::lab::families::{self, D, Family};
-use world_server::scenario::{Overrides, Scenario};
-use world_server::sim::geometry::{ObstacleMap, ObstacleSpec};
 
 /// FNV-1a 64 over every file name and its bytes, in name order.
 fn folder_digest(dir: &Path) -> u64 {

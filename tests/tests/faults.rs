@@ -1,9 +1,9 @@
 //! Fault injection: seeded, reproducible, per robot, shown in the summary, and applied in the
 //! world server so process and in-process runs still agree.
 
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use rendezvous_tests::{Scratch, load, read_json, run_in_process, scenario_path, succeed, tool};
 use std::path::Path;
-use world_server::scenario::{Overrides, Scenario};
 
 fn ov() -> Overrides {
     Overrides {
@@ -54,7 +54,8 @@ fn delays_slow_the_approach() {
     ));
     // Half a second of command delay: the robot overshoots along the wall and arrives later
     // (measured 30.67 s without, 37.38 s with).
-    let t = |s: &world_server::run::summary::RunSummary| s.time_to_consensus.expect("it arrives");
+    let t =
+        |s: &rendezvous_engine::run::summary::RunSummary| s.time_to_consensus.expect("it arrives");
     assert!(
         t(&late) > t(&base) + 2.0,
         "command delay: {} vs {}",

@@ -1,10 +1,10 @@
 //! The `orca` controller: the kind parses from a scenario, runs deterministically, and one
 //! robot-agent process per robot gives the in-process digest.
 
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use rendezvous_tests::{Scratch, load, run_in_process, scenario_path, succeed, tool};
 use shared_types::ControllerKind;
 use std::path::Path;
-use world_server::scenario::{Overrides, Scenario};
 
 fn orca(duration: f64) -> Overrides {
     Overrides {

@@ -2,10 +2,10 @@
 //! stuck. Where our measurement disagrees with the paper (the circulation rule of Eq. 38
 //! deadlocks), the test pins what we measure and README says so.
 
+use rendezvous_engine::run::summary::RunSummary;
+use rendezvous_engine::scenario::Overrides;
 use rendezvous_tests::{load, run_in_process};
 use shared_types::{Circulation, ControllerKind};
-use world_server::run::summary::RunSummary;
-use world_server::scenario::Overrides;
 
 fn run(name: &str, controller: ControllerKind, circulation: Circulation) -> RunSummary {
     run_for(name, controller, circulation, None)
@@ -112,7 +112,10 @@ fn fig7_paper_rule_is_a_slow_jam_not_a_deadlock() {
         Some(250.0),
     );
     assert!(short.time_to_consensus.is_none() && short.reached < 10);
-    assert_eq!(short.outcome, world_server::sim::classify::Outcome::Slow);
+    assert_eq!(
+        short.outcome,
+        rendezvous_engine::sim::classify::Outcome::Slow
+    );
     let long = run_for(
         "fig7-modified-swarm",
         ModifiedNsb,
@@ -183,7 +186,10 @@ fn the_paper_rule_deadlock_in_its_smallest_form() {
         Some(900.0),
     );
     assert_permanently_stuck(&long, 1e-4);
-    assert_eq!(long.outcome, world_server::sim::classify::Outcome::Deadlock);
+    assert_eq!(
+        long.outcome,
+        rendezvous_engine::sim::classify::Outcome::Deadlock
+    );
     assert!(long.per_robot.iter().all(|r| r.final_speed < 1e-6));
     // Both are stuck on the top face, following the wall towards each other.
     for r in &paper.per_robot {

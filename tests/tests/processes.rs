@@ -2,6 +2,7 @@
 //! iceoryx2. Every test uses its own runs folder and run ids, so tests run in parallel, and
 //! checks that nothing of its runs is left behind.
 
+use rendezvous_engine::scenario::Overrides;
 use rendezvous_tests::{
     Scratch, agent_with_id, assert_nothing_left, await_agents, bin, children_named, kill, load,
     output, read_json, run_in_process, running, scenario_path, stderr, succeed, tool, wait_until,
@@ -11,7 +12,6 @@ use shared_types::ControllerKind;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
-use world_server::scenario::Overrides;
 
 /// A server run in its own runs folder.
 struct Server {

@@ -2,9 +2,9 @@
 //! the goal crosses two parallel edges of a rectangle ends at the point of complete conflict
 //! (Eq. 34) and never reaches the goal; modified NSB from the same start reaches it.
 
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use rendezvous_tests::run_in_process;
 use std::path::Path;
-use world_server::scenario::{Overrides, Scenario};
 
 struct Case {
     name: &'static str,

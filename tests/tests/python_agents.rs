@@ -7,11 +7,12 @@
 //! Every run uses its own runs folder and run id and checks that nothing is left behind.
 
 use iceoryx2::prelude::ZeroCopySend;
+use rendezvous_engine::scenario::Overrides;
 use rendezvous_tests::{
     Scratch, assert_nothing_left, bin, load, root, run_in_process, scenario_path,
 };
 use serde_json::{Value, json};
-use shared_types::contract::{AgentEvent, AgentEventKind, Control, ControlKind, Wake};
+use shared_types::contract::{self, AgentEvent, AgentEventKind, Control, ControlKind, Wake};
 use shared_types::services::{self, RUNS_DIR_ENV, RunId};
 use shared_types::{
     AgentConfig, Circulation, Command, ControllerKind, ControllerParams, Mode, Point2,
@@ -19,7 +20,6 @@ use shared_types::{
 };
 use std::path::{Path, PathBuf};
 use std::process::{Command as Process, Output};
-use world_server::scenario::Overrides;
 
 /// The PyPI binding's version: the Rust crate's (checked against Cargo.toml below).
 const ICEORYX2_VERSION: &str = "0.10.0";
@@ -209,10 +209,10 @@ fn python_names_the_rust_services_and_iceoryx2_config() {
     let run = RunId::parse("py-names-1").unwrap();
     let py = python_contract(&["--services", run.as_str(), "7"]);
     let expected = json!({
-        "sense": services::sense(&run, 7).as_str(),
-        "command": services::command(&run, 7).as_str(),
-        "config": services::config(&run, 7).as_str(),
-        "command_ready": services::command_ready(&run).as_str(),
+        "sense": contract::sense(&run, 7).as_str(),
+        "command": contract::command(&run, 7).as_str(),
+        "config": contract::config(&run, 7).as_str(),
+        "command_ready": contract::command_ready(&run).as_str(),
         "prefix": run.prefix(),
         "root": format!("{}/", services::iox_root(&run).display()),
     });

@@ -2,12 +2,12 @@
 //! has its structure, and for each failure mode of the paper's rule a small case that
 //! `robust-nsb` gets through.
 
+use rendezvous_engine::run::summary::RunSummary;
+use rendezvous_engine::scenario::Overrides;
+use rendezvous_lab::benchmark::Outcome;
 use rendezvous_tests::{Scratch, load, output, run_in_process, succeed, tool};
 use serde_json::Value;
 use shared_types::{Circulation, ControllerKind};
-use world_server::lab::benchmark::Outcome;
-use world_server::run::summary::RunSummary;
-use world_server::scenario::Overrides;
 
 fn run(name: &str, kind: ControllerKind, circulation: Circulation) -> RunSummary {
     run_in_process(&load(
@@ -143,8 +143,8 @@ fn robust_fig7_comes_to_rest() {
 /// the same trajectory as the full run up to there (the full run's settle time).
 #[test]
 fn stop_when_settled_is_deterministic() {
-    use world_server::run::{RunPlan, Silent};
-    use world_server::sim::settling::StopWhen;
+    use rendezvous_engine::run::{RunPlan, Silent};
+    use rendezvous_engine::sim::settling::StopWhen;
     let sc = load(
         "fig7-modified-swarm",
         &Overrides {
@@ -157,7 +157,7 @@ fn stop_when_settled_is_deterministic() {
             stop_when: w,
             ..RunPlan::in_process(sc.clone())
         };
-        world_server::run::run(&plan, &mut Silent).unwrap()
+        rendezvous_engine::run::run(&plan, &mut Silent).unwrap()
     };
     let (a, b) = (stop(StopWhen::Settled), stop(StopWhen::Settled));
     assert_eq!(a.trajectory_digest, b.trajectory_digest);
@@ -206,7 +206,7 @@ fn maps_are_the_same_files_for_the_same_seed() {
     assert_eq!(a, b, "same seed, same bytes");
     assert_ne!(a, c);
     for (name, text) in &a {
-        let s = world_server::scenario::Scenario::parse(
+        let s = rendezvous_engine::scenario::Scenario::parse(
             std::str::from_utf8(text).unwrap(),
             std::path::Path::new(name),
             &Overrides::default(),
@@ -288,15 +288,15 @@ fn a_five_map_benchmark_reports_every_variant() {
 /// ends the run at tick 0, which then is the whole trajectory.
 #[test]
 fn stop_when_consensus_at_the_start_stops_at_tick_zero() {
-    use world_server::run::{RunPlan, Silent};
-    use world_server::sim::settling::StopWhen;
+    use rendezvous_engine::run::{RunPlan, Silent};
+    use rendezvous_engine::sim::settling::StopWhen;
     let mut sc = load("fig4-nsb-single", &Overrides::default());
     sc.rendezvous = sc.positions[0];
     let plan = RunPlan {
         stop_when: StopWhen::Consensus,
         ..RunPlan::in_process(sc)
     };
-    let s = world_server::run::run(&plan, &mut Silent).unwrap();
+    let s = rendezvous_engine::run::run(&plan, &mut Silent).unwrap();
     assert_eq!((s.ticks, s.time_to_consensus), (0, Some(0.0)));
     assert!(s.all_reached && !s.interrupted);
 }

@@ -85,7 +85,7 @@ fn run_grid(dir: &Scratch, n: usize, run: &RunId) -> std::process::Output {
 fn a_thousand_and_twenty_four_agents_start_tick_and_stop_clean() {
     let dir = Scratch::new("scale");
     let runs = dir.path("runs");
-    let limit = world_server::transport::process_agent_limit();
+    let limit = rendezvous_engine::transport::process_agent_limit();
     let agents = MAX_AGENTS.min(limit);
     if agents < MAX_AGENTS {
         eprintln!("open-file limit holds {limit} agents: running {agents}, not {MAX_AGENTS}");

@@ -1,9 +1,9 @@
-//! Every refusal case of `shared/spec/scenario.md`: the scenario is refused with the field
+//! Every refusal case of `docs/scenario-format.md`: the scenario is refused with the field
 //! (and, where the parser can give them, the line and column) named; nothing panics.
 
 use proptest::prelude::*;
+use rendezvous_engine::scenario::{Overrides, Scenario, ScenarioError};
 use std::path::Path;
-use world_server::scenario::{Overrides, Scenario, ScenarioError};
 
 const BASE: &str = r#"name = "base"
 

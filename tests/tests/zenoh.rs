@@ -3,12 +3,12 @@
 //! veth pair, agents in one, the server in the other, nothing but TCP between them); an
 //! agent killed there and started again is counted down, then up.
 
+use rendezvous_lab::netns::{NetnsPair, SERVER_IP};
 use rendezvous_tests::{Scratch, bin, scenario_path};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::Duration;
-use world_server::lab::netns::{NetnsPair, SERVER_IP};
 
 /// A server's runs folder of its own, so parallel tests never meet.
 struct Runs(Scratch);
@@ -210,7 +210,7 @@ fn free_port() -> u16 {
     l.local_addr().unwrap().port()
 }
 
-/// The pair of namespaces of `world_server::lab::netns` (removed on drop, even when the
+/// The pair of namespaces of `rendezvous_lab::netns` (removed on drop, even when the
 /// test fails), or a failure that says what is missing.
 fn netns_pair() -> NetnsPair {
     NetnsPair::create().unwrap_or_else(|e| {

@@ -219,6 +219,19 @@ impl ObstacleMap {
     }
 }
 
+/// Density of the hexagonal packing of equal discs, the densest in the plane (Thue, Fejes
+/// Toth): `pi / (2 sqrt 3)`.
+pub const HEX_DENSITY: f64 = 0.906_899_682_117_108_9;
+
+/// The default reach radius for `n` robots that keep `d` apart: the radius of a disc that
+/// holds `n` discs of diameter `d` at hexagonal density, `(d / 2) sqrt(n / eta)`, which bounds
+/// the centres of the densest packing of `n` such discs from above for every `n` (1 + that
+/// ratio bounds the tabulated optimal container radii), plus a margin of one robot radius,
+/// `d / 2`, for a swarm that is not perfectly packed. See docs/reach-radius.md.
+pub fn packing_reach_radius(n: usize, d: f64) -> f64 {
+    0.5 * d * ((n as f64 / HEX_DENSITY).sqrt() + 1.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

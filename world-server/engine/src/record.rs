@@ -2,8 +2,8 @@
 //! every tick's frame goes to (the recorder library in-process, or the frame service that
 //! the recorder process reads).
 
+use crate::geometry::ObstacleSpec;
 use crate::scenario::Scenario;
-use crate::sim::geometry::ObstacleSpec;
 use recorder::writer::{numbered, part_path};
 use recorder::{
     Existing, ObstacleInfo, RecordError, RecordOptions, RecorderReport, Recording, WorldInfo,
@@ -245,7 +245,6 @@ impl ProcessRecording {
         timeout: std::time::Duration,
     ) -> Result<Self, RecordError> {
         use iceoryx2::prelude::*;
-        use shared_types::services;
         let n = info.robots;
         let dbg = |what| {
             move |e: &dyn std::fmt::Debug| RecordError::Frames {
@@ -254,14 +253,14 @@ impl ProcessRecording {
             }
         };
         write_run_info(run, info)?;
-        let cfg = services::iox_config(run, n).map_err(RecordError::Config)?;
+        let cfg = shared_types::contract::iox_config(run, n).map_err(RecordError::Config)?;
         let node = NodeBuilder::new()
             .config(&cfg)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| dbg("cannot create the recorder node")(&e))?;
         let svc = node
-            .service_builder(&services::frames(run))
+            .service_builder(&shared_types::contract::frames(run))
             .publish_subscribe::<[RobotFrame]>()
             .user_header::<FrameHeader>()
             .max_publishers(1)

@@ -1,30 +1,28 @@
-//! Experiments built on runs: seeded benchmark maps and their families, the map and family
-//! benchmarks, parameter sweeps and the performance bench.
+//! The lab: experiments built on the engine's runs. Each lives in a folder of its own:
+//! [`maps`] (seeded benchmark maps and their families), [`benchmark`] (controllers compared
+//! on a folder of maps or on map families), [`sweep`] (fault and parameter sweeps, their
+//! axes, plots and shards), [`perf`] (`world-server bench`: the engine against a bare
+//! iceoryx2 floor, and the Zenoh rows). [`netns`] makes network-namespace pairs (the bench's
+//! veth row and the Zenoh tests); [`pool`] runs work items on a few threads.
+//!
+//! Layout, top to bottom (a module uses only those below it; `tests/tests/layers.rs` checks
+//! it): `perf`, `sweep` > `benchmark` > `maps`, `netns`, `pool`.
 
 pub mod benchmark;
-pub mod families;
-pub mod family_bench;
-pub(crate) mod floor;
-pub(crate) mod floor_agent;
-pub(crate) mod maps;
+pub mod maps;
 pub mod netns;
-pub(crate) mod perf;
-pub(crate) mod perf_veth;
-pub(crate) mod perf_zenoh;
-pub(crate) mod pool;
-pub(crate) mod shard;
-pub(crate) mod sweep;
-pub(crate) mod sweep_axes;
-pub(crate) mod sweep_plots;
+pub mod perf;
+pub mod pool;
+pub mod sweep;
 
-/// What a sweep of stale leftovers did: the names removed, and those it could not remove.
+/// What a clean-up of a killed bench's leftovers did: the names removed, and those it could not remove.
 #[derive(Debug, Default, Clone, PartialEq, Eq)]
-pub struct Swept {
+pub struct Leftovers {
     pub removed: Vec<String>,
     pub kept: Vec<String>,
 }
 
-impl Swept {
+impl Leftovers {
     /// Notes `name` as removed, or as kept when its removal failed.
     fn note(&mut self, name: String, removed: bool) {
         if removed {

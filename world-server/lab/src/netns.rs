@@ -114,8 +114,8 @@ fn creator(name: &str) -> Option<u32> {
 
 /// Removes our namespaces whose creating process is gone (a bench or test killed before
 /// its drop ran); those it cannot remove (not root) are listed as kept.
-pub fn sweep_stale() -> super::Swept {
-    let mut swept = super::Swept::default();
+pub fn sweep_stale() -> crate::Leftovers {
+    let mut swept = crate::Leftovers::default();
     let Ok(listed) = Command::new("ip").args(["netns", "list"]).output() else {
         return swept;
     };

@@ -1,14 +1,14 @@
 //! The command line as typed: clap's raw view of every subcommand. `run`'s flags are
-//! resolved into a [`crate::run::RunPlan`] by [`super::plan`]; scenario overrides (and the
+//! resolved into a [`rendezvous_engine::run::RunPlan`] by [`super::plan`]; scenario overrides (and the
 //! fault flags, declared once in `scenario/fault_fields.rs`) are flattened in from
 //! [`Overrides`].
 
 use super::sweep::SweepCommand;
-use crate::lab::families::Family;
-use crate::run::{AgentsMode, Timing, Transport};
-use crate::scenario::Overrides;
-use crate::sim::settling::StopWhen;
 use clap::{Parser, Subcommand};
+use rendezvous_engine::run::{AgentsMode, Timing, Transport};
+use rendezvous_engine::scenario::Overrides;
+use rendezvous_engine::sim::settling::StopWhen;
+use rendezvous_lab::maps::families::Family;
 use std::path::PathBuf;
 
 /// Simulates a swarm of robots agreeing on a rendezvous point while avoiding obstacles and

@@ -15,7 +15,7 @@ struct Contents {
 
 /// A file `maps` writes: `map-NNN.toml` (family `open`) or `<family>-NNN.toml`.
 fn is_map_file(name: &str) -> bool {
-    let families = crate::lab::families::Family::ALL.map(|f| f.name());
+    let families = rendezvous_lab::maps::families::Family::ALL.map(|f| f.name());
     std::iter::once("map")
         .chain(families)
         .filter_map(|prefix| name.strip_prefix(prefix)?.strip_prefix('-'))

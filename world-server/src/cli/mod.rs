@@ -7,11 +7,11 @@ pub(crate) mod report;
 pub mod sweep;
 
 use crate::cli::report::{Progress, table};
-use crate::lab::pool::default_jobs;
-use crate::run::run_dir;
-use crate::run::{self as runner, Silent};
-use crate::scenario::{Overrides, Scenario, ScenarioError};
 use args::{Args, BenchmarkArgs, Command, RunArgs};
+use rendezvous_engine::run::{self as runner, Silent};
+use rendezvous_engine::scenario::{Overrides, Scenario, ScenarioError};
+use rendezvous_engine::transport::run_dir;
+use rendezvous_lab::pool::default_jobs;
 use shared_types::services;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -42,7 +42,9 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             floor,
             agents,
             index,
-        } => crate::lab::floor_agent::main(&floor, agents, index).map_err(CliError::Failed),
+        } => {
+            rendezvous_lab::perf::floor_agent::main(&floor, agents, index).map_err(CliError::Failed)
+        }
         Command::Sweep(c) => sweep::sweep_command(&c),
         Command::Benchmark(b) => match &b.dir {
             Some(dir) => benchmark(dir, &b),
@@ -163,7 +165,7 @@ pub(crate) fn sibling(name: &str) -> Option<PathBuf> {
 
 /// `world-server maps`.
 pub fn maps(
-    family: crate::lab::families::Family,
+    family: rendezvous_lab::maps::families::Family,
     count: u64,
     seed: u64,
     out: &Path,
@@ -175,7 +177,7 @@ pub fn maps(
         )));
     }
     maps_dir::prepare(out, force).map_err(CliError::BadInput)?;
-    let files = crate::lab::families::write_maps(family, count, seed, out)
+    let files = rendezvous_lab::maps::families::write_maps(family, count, seed, out)
         .map_err(|e| CliError::Failed(format!("cannot write maps into {}: {e}", out.display())))?;
     println!(
         "wrote {} {} maps (seed {seed}) into {}",
@@ -188,7 +190,7 @@ pub fn maps(
 
 /// `world-server benchmark DIR`: every map of the folder with every variant.
 pub fn benchmark(dir: &Path, args: &BenchmarkArgs) -> Result<u8, CliError> {
-    use crate::lab::benchmark::{load_maps, rows, run_benchmark, table, write_outputs};
+    use rendezvous_lab::benchmark::{load_maps, rows, run_benchmark, table, write_outputs};
     if args.count.is_some() || args.seed.is_some() {
         return Err(CliError::BadInput(format!(
             "--count and --seed choose generated maps and go with --families; {} holds its own maps",
@@ -213,11 +215,11 @@ pub fn benchmark(dir: &Path, args: &BenchmarkArgs) -> Result<u8, CliError> {
 
 /// `world-server benchmark --families`: seeded maps of each family with every variant, one
 /// table per family and one overall, each run judged by [`SummaryJudge`] (its window-based
-/// outcome and settling metrics; another [`crate::lab::family_bench::Judge`] goes here).
+/// outcome and settling metrics; another [`rendezvous_lab::benchmark::families::Judge`] goes here).
 ///
-/// [`SummaryJudge`]: crate::lab::family_bench::SummaryJudge
+/// [`SummaryJudge`]: rendezvous_lab::benchmark::families::SummaryJudge
 pub fn benchmark_families(args: &BenchmarkArgs) -> Result<u8, CliError> {
-    use crate::lab::family_bench::{FamilyRequest, SummaryJudge, markdown, run_all};
+    use rendezvous_lab::benchmark::families::{FamilyRequest, SummaryJudge, markdown, run_all};
     let (count, seed) = (args.count.unwrap_or(50), args.seed.unwrap_or(1));
     if count == 0 || count > 10_000 {
         return Err(CliError::BadInput(format!(
@@ -255,10 +257,10 @@ pub fn benchmark_families(args: &BenchmarkArgs) -> Result<u8, CliError> {
     Ok(0)
 }
 
-fn parse_variants(names: &[String]) -> Result<Vec<crate::lab::benchmark::Variant>, CliError> {
+fn parse_variants(names: &[String]) -> Result<Vec<rendezvous_lab::benchmark::Variant>, CliError> {
     names
         .iter()
-        .map(|v| crate::lab::benchmark::Variant::parse(v))
+        .map(|v| rendezvous_lab::benchmark::Variant::parse(v))
         .collect::<Result<Vec<_>, _>>()
         .map_err(CliError::BadInput)
 }
@@ -281,7 +283,7 @@ pub fn bench(
     no_veth: bool,
     realtime: &args::BenchRealtimeArgs,
 ) -> Result<u8, CliError> {
-    use crate::lab::perf::{BenchSpec, check_agent_counts, run_bench, table};
+    use rendezvous_lab::perf::{BenchSpec, check_agent_counts, run_bench, table};
     if let Some(ns) = &ns {
         check_agent_counts(ns).map_err(CliError::BadInput)?;
     }
@@ -317,7 +319,7 @@ pub fn bench(
 
 /// The realtime row as `bench`'s flags ask; bad values exit 2 before anything runs.
 fn realtime_spec(
-    spec: &mut crate::lab::perf::BenchSpec,
+    spec: &mut rendezvous_lab::perf::BenchSpec,
     a: &args::BenchRealtimeArgs,
 ) -> Result<(), CliError> {
     let req = shared_types::sched::RtRequest {
@@ -350,8 +352,8 @@ pub fn clean() -> Result<u8, CliError> {
             runs.runs.join(", ")
         );
     }
-    let floors = crate::lab::floor::sweep_stale();
-    let namespaces = crate::lab::netns::sweep_stale();
+    let floors = rendezvous_lab::perf::floor::sweep_stale();
+    let namespaces = rendezvous_lab::netns::sweep_stale();
     report_swept("bench floor(s) in /dev/shm", &floors);
     report_swept("network namespace(s)", &namespaces);
     let nothing = [&floors, &namespaces]
@@ -367,7 +369,7 @@ pub fn clean() -> Result<u8, CliError> {
 }
 
 /// What one sweep removed, and a warning for what it could not (not root, not ours).
-fn report_swept(what: &str, swept: &crate::lab::Swept) {
+fn report_swept(what: &str, swept: &rendezvous_lab::Leftovers) {
     if !swept.removed.is_empty() {
         println!(
             "removed {} {what}: {}",
@@ -436,7 +438,7 @@ struct ProcessLimit {
 impl ProcessLimit {
     fn here() -> Self {
         Self {
-            fd_limit: crate::transport::process_agent_limit(),
+            fd_limit: rendezvous_engine::transport::process_agent_limit(),
         }
     }
 

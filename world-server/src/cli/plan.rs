@@ -4,11 +4,13 @@
 
 use super::CliError;
 use super::args::{ProcessArgs, RunArgs};
-use crate::run::run_dir;
-use crate::run::{Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Transport};
-use crate::scenario::Scenario;
-use crate::transport::{ProcessOptions, ZenohOptions, default_join_timeout, zenoh};
 use recorder::RecordOptions;
+use rendezvous_engine::run::{
+    Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Transport,
+};
+use rendezvous_engine::scenario::Scenario;
+use rendezvous_engine::transport::run_dir;
+use rendezvous_engine::transport::{ProcessOptions, ZenohOptions, default_join_timeout, zenoh};
 use shared_types::sched::RtRequest;
 use shared_types::services::{self, RunId};
 use std::path::{Path, PathBuf};
@@ -24,8 +26,7 @@ pub(super) fn rt_request(args: &RunArgs) -> RtRequest {
     }
 }
 
-/// The most agent processes one run may start.
-pub const MAX_PROCESS_AGENTS: usize = 1024;
+pub use rendezvous_engine::transport::MAX_PROCESS_AGENTS;
 
 /// The plan for `args`; `stop` is what the signal handler sets.
 pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, CliError> {
@@ -98,7 +99,7 @@ fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, 
         return Ok(None);
     }
     let (path, existing) =
-        crate::record::recording_target(args.record.clone(), scenario, args.force)
+        rendezvous_engine::record::recording_target(args.record.clone(), scenario, args.force)
             .map_err(CliError::BadInput)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| {

@@ -1,9 +1,9 @@
 //! What a person sees: the progress bar while a run goes and the table at its end.
 
-use crate::run::ProgressSink;
-use crate::run::plan::Timing;
-use crate::run::summary::RunSummary;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rendezvous_engine::run::ProgressSink;
+use rendezvous_engine::run::plan::Timing;
+use rendezvous_engine::run::summary::RunSummary;
 use std::fmt::Write;
 use std::time::Instant;
 

@@ -1,12 +1,12 @@
 //! `world-server sweep` and `world-server sweep merge`: their command lines and commands.
 
 use super::CliError;
-use crate::lab::benchmark::Variant;
-use crate::lab::pool::default_jobs;
-use crate::lab::shard::{Merged, Shard, ShardMeta, SweepDefinition, merge};
-use crate::lab::sweep::{Row, SweepError, parse_seeds, run_sweep, table, write_outputs};
-use crate::lab::sweep_axes::{AxisDef, FaultAxes, SweepSpec};
-use crate::scenario::Overrides;
+use rendezvous_engine::scenario::Overrides;
+use rendezvous_lab::benchmark::Variant;
+use rendezvous_lab::pool::default_jobs;
+use rendezvous_lab::sweep::axes::{AxisDef, FaultAxes, SweepSpec};
+use rendezvous_lab::sweep::shard::{Merged, Shard, ShardMeta, SweepDefinition, merge};
+use rendezvous_lab::sweep::{Row, SweepError, parse_seeds, run_sweep, table, write_outputs};
 use std::path::{Path, PathBuf};
 
 /// The most runs one sweep may have.

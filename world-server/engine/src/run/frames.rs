@@ -2,7 +2,7 @@
 //! a [`FrameSink`], the recorder library in-process or the frame service in process runs.
 
 use super::RunError;
-use super::observe::{Observer, Wall};
+use super::observe::{Observer, WallClock};
 use crate::record::FrameSink;
 use crate::sim::TickView;
 use crate::transport::LinkEventKind;
@@ -72,7 +72,7 @@ impl<'a> FrameRecorder<'a> {
         }
     }
 
-    fn header(view: &TickView<'_>, wall: &Wall) -> FrameHeader {
+    fn header(view: &TickView<'_>, wall: &WallClock) -> FrameHeader {
         let aged = || view.robots.iter().filter_map(|s| s.staleness);
         let count = aged().count().max(1) as f64;
         let m = view.metrics;
@@ -93,7 +93,7 @@ impl<'a> FrameRecorder<'a> {
 }
 
 impl Observer for FrameRecorder<'_> {
-    fn observe(&mut self, view: &TickView<'_>, wall: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, wall: &WallClock) -> Result<(), RunError> {
         self.note_events(view);
         for i in 0..self.frames.len() {
             self.frames[i] = self.robot(view, i);

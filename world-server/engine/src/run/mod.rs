@@ -3,25 +3,24 @@
 
 mod frames;
 pub mod observe;
+mod outcome_observers;
 mod pacing;
 pub mod plan;
-pub mod run_dir;
-mod settle;
 pub mod summary;
 
 use crate::record::{FrameSink, InProcessRecording, ProcessRecording, Tee, world_info};
-use crate::run::run_dir::RunDir;
 use crate::sim::classify::Outcome;
 use crate::sim::digest::Digest;
 use crate::sim::{Simulation, StepError};
+use crate::transport::run_dir::RunDir;
 use crate::transport::{AgentLink, InProcess, LinkError, ProcessAgents, ProcessOptions};
 use frames::FrameRecorder;
 use observe::{AgentCounts, Observers, ProgressObserver, Staleness};
+use outcome_observers::{ContactObserver, SettlingObserver};
 use pacing::Pacer;
 use recorder::RecordOptions;
 use recorder::WorldInfo;
 use recorder::ws::{FinalState, LiveReport, LiveServeError, LiveServer};
-use settle::{ContactObserver, SettlingObserver};
 use shared_types::AgentConfig;
 use shared_types::services::RunId;
 use std::collections::BTreeMap;
@@ -29,7 +28,7 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 use summary::RunSummary;
 
-pub use observe::{Observer, ProgressSink, Silent, Wall};
+pub use observe::{Observer, ProgressSink, Silent, WallClock};
 pub use plan::{
     Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Timing, Transport,
 };

@@ -14,14 +14,14 @@ use crate::transport::LinkEventKind;
 
 /// Wall-clock facts of the run so far, which the simulation itself does not know.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct Wall {
+pub struct WallClock {
     /// How long the previous tick took, in microseconds (0 before the first).
     pub last_tick_us: f64,
 }
 
 pub trait Observer {
     /// Reads the state after a step, or the final state (`view.last`).
-    fn observe(&mut self, view: &TickView<'_>, wall: &Wall) -> Result<(), RunError>;
+    fn observe(&mut self, view: &TickView<'_>, wall: &WallClock) -> Result<(), RunError>;
     /// Writes what it measured into the summary.
     fn summarise(&self, _summary: &mut RunSummary) {}
     /// The run should end on the state the last step led to (`--stop-when`).
@@ -39,7 +39,7 @@ impl<'a> Observers<'a> {
         self.0.push(Box::new(o));
     }
 
-    pub fn observe(&mut self, view: &TickView<'_>, wall: &Wall) -> Result<(), RunError> {
+    pub fn observe(&mut self, view: &TickView<'_>, wall: &WallClock) -> Result<(), RunError> {
         self.0.iter_mut().try_for_each(|o| o.observe(view, wall))
     }
 
@@ -55,7 +55,7 @@ impl<'a> Observers<'a> {
 
 /// `trajectory_digest` over the positions of every tick, the final state included.
 impl Observer for Digest {
-    fn observe(&mut self, view: &TickView<'_>, _: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
         self.add_positions(view.positions);
         Ok(())
     }
@@ -81,7 +81,7 @@ impl AgentCounts {
 }
 
 impl Observer for AgentCounts {
-    fn observe(&mut self, view: &TickView<'_>, _: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
         for e in view.events {
             let count = match e.kind {
                 LinkEventKind::Down => &mut self.down,
@@ -136,7 +136,7 @@ impl Staleness {
 }
 
 impl Observer for Staleness {
-    fn observe(&mut self, view: &TickView<'_>, _: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
         for (i, step) in view.robots.iter().enumerate() {
             if let Some((ticks, us)) = step.staleness {
                 self.ticks[i].push(ticks.min(u32::MAX as u64) as u32);
@@ -173,7 +173,7 @@ const PROGRESS_EVERY: u64 = 64;
 pub struct ProgressObserver<'a>(pub &'a mut dyn ProgressSink);
 
 impl Observer for ProgressObserver<'_> {
-    fn observe(&mut self, view: &TickView<'_>, _: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
         let done = if view.last { view.tick } else { view.tick + 1 };
         if view.last || done.is_multiple_of(PROGRESS_EVERY) {
             let t = done as f64 * view.scenario.dt;

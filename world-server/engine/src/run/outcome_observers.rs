@@ -2,7 +2,7 @@
 //! [`crate::sim::classify`] fed from the tick views, and `--stop-when` decided from them.
 
 use super::RunError;
-use super::observe::{Observer, Wall};
+use super::observe::{Observer, WallClock};
 use super::summary::RunSummary;
 use crate::scenario::Scenario;
 use crate::sim::TickView;
@@ -49,7 +49,7 @@ impl SettlingObserver {
 }
 
 impl Observer for SettlingObserver {
-    fn observe(&mut self, view: &TickView<'_>, _: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
         self.final_positions.copy_from_slice(view.moved_to);
         if view.last {
             return Ok(());
@@ -101,7 +101,7 @@ impl ContactObserver {
 }
 
 impl Observer for ContactObserver {
-    fn observe(&mut self, view: &TickView<'_>, _: &Wall) -> Result<(), RunError> {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
         let frame = view.frame;
         self.tally
             .observe(&frame.contacts, &frame.obstacle_distance, self.radius);

@@ -1,6 +1,6 @@
 //! The wall clock of a run: tick latency, realtime pacing at `1 / dt` and overruns.
 
-use super::observe::Wall;
+use super::observe::WallClock;
 use super::summary::{RunSummary, latency};
 use std::time::{Duration, Instant};
 
@@ -30,8 +30,8 @@ impl Pacer {
         self.tick_started = Instant::now();
     }
 
-    pub fn wall(&self) -> Wall {
-        Wall {
+    pub fn wall(&self) -> WallClock {
+        WallClock {
             last_tick_us: self.latency_us.last().copied().unwrap_or(0.0),
         }
     }

@@ -1,4 +1,4 @@
-//! The run summary (`--summary`): the JSON object of `shared/spec/run-contract.md`.
+//! The run summary (`--summary`): the JSON object of `docs/run-contract.md`.
 
 use super::{AgentsMode, RunPlan, Timing};
 use crate::scenario::Scenario;

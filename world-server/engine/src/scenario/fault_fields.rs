@@ -5,13 +5,15 @@
 //! `sim/faults.rs`).
 
 /// The one declaration of the fault fields. Each line: its doc (one line, also `run --help`),
-/// its name (scenario key, `run` flag, [`crate::sim::faults::FaultSpec`] field), its type, and
+/// its name (scenario key, `run` flag, [`super::FaultSpec`] field), its type, and
 /// its sweep axis: `sweep COLUMN, column: WHEN, plot: WHEN` (the sweep flag is `--COLUMN`
 /// with `-` for `_`, COLUMN names the `runs.csv` column and the plot `all-in-vs-COLUMN.svg`;
 /// WHEN is `Always` or `Swept`, i.e. when more than one value is swept) or `no sweep`.
 ///
 /// Called with a macro path and a context token tree, it calls that macro with the context
 /// followed by the list (the callback pattern: one list, many generated items).
+#[macro_export]
+#[doc(hidden)]
 macro_rules! fault_field_list {
     ([$($then:tt)*] $ctx:tt) => {
         $($then)*! {
@@ -30,7 +32,6 @@ macro_rules! fault_field_list {
         }
     };
 }
-pub(crate) use fault_field_list;
 
 /// Generates [`RawFaultFields`] from the list.
 macro_rules! raw_fault_fields {
@@ -61,7 +62,7 @@ impl RawFaultFields {
 /// attribute (the command line's structs); without it they have none (the scenario tables).
 macro_rules! with_fault_fields {
     ($($decl:tt)*) => {
-        $crate::scenario::fault_fields::fault_field_list!(
+        $crate::fault_field_list!(
             [$crate::scenario::fault_fields::with_fault_fields_impl] { $($decl)* }
         );
     };

@@ -1,19 +1,23 @@
-//! Scenario files (format v1, `shared/spec/scenario.md`): parsing, validation, overrides.
+//! Scenario files (format v1, docs/scenario-format.md): parsing, validation, overrides.
 //!
 //! A scenario that cannot be run is refused before anything starts, with an error that
 //! names the file, line, column and field. Nothing here panics on any input.
 
 mod error;
 pub(crate) mod fault_fields;
+mod fault_spec;
 mod placement;
-mod raw;
+pub mod raw;
 mod validate;
+mod value;
 
 pub use error::ScenarioError;
+pub use fault_spec::FaultSpec;
 pub use placement::MAX_TRIES_PER_ROBOT;
+pub use raw::RawScenario;
+pub use value::{NotWritable, to_toml};
 
-use crate::sim::faults::FaultSpec;
-use crate::sim::geometry::ObstacleSpec;
+use crate::geometry::ObstacleSpec;
 use error::Locator;
 use shared_types::{AgentConfig, Circulation, ControllerKind, ControllerParams, Point2};
 use std::path::{Path, PathBuf};

@@ -1,7 +1,7 @@
 //! Random robot placement (`[robots.random]`), reproducible from the seed alone.
 
-use crate::sim::geometry::ObstacleMap;
-use crate::sim::rng::SplitMix64;
+use crate::geometry::ObstacleMap;
+use crate::rng::SplitMix64;
 use shared_types::Point2;
 
 /// Stream tag for placement, so placement and noise never share random numbers.

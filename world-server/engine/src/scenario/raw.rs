@@ -3,19 +3,19 @@
 use super::fault_fields::with_fault_fields;
 use serde::Deserialize;
 
-fn default_dt() -> f64 {
+pub(super) fn default_dt() -> f64 {
     0.01
 }
-fn default_k_gtg() -> f64 {
+pub(super) fn default_k_gtg() -> f64 {
     1.0
 }
-fn default_lambda_ob() -> f64 {
+pub(super) fn default_lambda_ob() -> f64 {
     5.0
 }
-fn default_k_fw() -> f64 {
+pub(super) fn default_k_fw() -> f64 {
     2.0
 }
-fn default_circulation() -> String {
+pub(super) fn default_circulation() -> String {
     "paper".into()
 }
 

@@ -1,14 +1,14 @@
 //! Checks that turn a [`RawScenario`] into a runnable [`Scenario`].
 
+use super::FaultSpec;
 use super::error::Locator;
 use super::fault_fields::RawFaultFields;
 use super::raw::{
     ObstacleKind, RawController, RawFaults, RawObstacle, RawRobots, RawScenario, RawWorld,
 };
 use super::{MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, placement};
-use crate::sim::faults::FaultSpec;
-use crate::sim::geometry::{ObstacleMap, ObstacleSpec};
-use crate::sim::settling::packing_reach_radius;
+use crate::geometry::packing_reach_radius;
+use crate::geometry::{ObstacleMap, ObstacleSpec};
 use shared_types::{Circulation, ControllerKind, ControllerParams, Point2};
 
 type R<T> = Result<T, ScenarioError>;

@@ -103,7 +103,7 @@ impl Grid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::rng::SplitMix64;
+    use crate::rng::SplitMix64;
 
     #[test]
     fn finds_every_pair_within_the_cell_size() {

@@ -5,12 +5,10 @@
 pub mod classify;
 pub mod digest;
 pub mod faults;
-pub mod geometry;
 pub(crate) mod grid;
 pub mod metrics;
 pub mod pipeline;
 pub(crate) mod realtime;
-pub(crate) mod rng;
 pub mod sensing;
 pub mod settling;
 pub mod tick;

@@ -13,12 +13,12 @@
 //! staleness and `extra_delay_ms`.
 
 use super::faults::Injector;
-use super::geometry::ObstacleMap;
 use super::metrics::Metrics;
 use super::realtime::RealtimeClock;
 use super::sensing::{Frame, Sensor};
 use super::tick::{RobotStep, TickView};
 use super::world::{Applied, WorldState, validate_command};
+use crate::geometry::ObstacleMap;
 use crate::scenario::Scenario;
 use crate::transport::{AgentLink, LinkError, LinkEvent};
 use shared_types::{Command, Point2, Sensing};

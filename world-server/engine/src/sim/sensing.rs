@@ -7,8 +7,8 @@
 //! boundary point, however far, so that it can be pushed out. The same pass measures the ground-truth distances the metrics need,
 //! so neighbours are searched once per tick.
 
+use crate::geometry::ObstacleMap;
 use crate::scenario::RobotSpec;
-use crate::sim::geometry::ObstacleMap;
 use crate::sim::grid::Grid;
 use shared_types::{MAX_NEIGHBOURS, Point2, SensedObstacle, Sensing};
 
@@ -123,8 +123,8 @@ impl Sensor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::geometry::ObstacleSpec;
-    use crate::sim::rng::SplitMix64;
+    use crate::geometry::ObstacleSpec;
+    use crate::rng::SplitMix64;
     use proptest::prelude::*;
 
     fn spec(range: f64) -> RobotSpec {

@@ -10,13 +10,16 @@ use shared_types::{Command, Sensing};
 mod in_process;
 mod process;
 mod roster;
+pub mod run_dir;
 pub mod zenoh;
 
 #[cfg(feature = "zenoh")]
 pub use self::zenoh::ZenohAgents;
 pub use self::zenoh::ZenohOptions;
 pub use in_process::InProcess;
-pub use process::{ProcessAgents, ProcessOptions, default_join_timeout, process_agent_limit};
+pub use process::{
+    MAX_PROCESS_AGENTS, ProcessAgents, ProcessOptions, default_join_timeout, process_agent_limit,
+};
 
 /// The transport could not carry out a tick.
 #[derive(Debug, thiserror::Error)]

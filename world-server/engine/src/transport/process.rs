@@ -9,7 +9,7 @@
 
 use super::roster::{self, State};
 use super::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
-use crate::run::run_dir;
+use crate::transport::run_dir;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::*;
 use shared_types::children;
@@ -107,6 +107,9 @@ fn fds_needed(agents: usize) -> u64 {
 
 /// The most agent processes this server can run under its open-file limit (the hard limit,
 /// which the server raises its soft limit to).
+/// The most agent processes one run may start, whatever the open-file limit allows.
+pub const MAX_PROCESS_AGENTS: usize = 1024;
+
 pub fn process_agent_limit() -> usize {
     let mut lim = libc::rlimit {
         rlim_cur: 0,

@@ -6,15 +6,15 @@ use std::path::PathBuf;
 
 /// What a sweep removed.
 #[derive(Debug, Default)]
-pub struct Swept {
+pub struct StaleRuns {
     pub runs: Vec<String>,
     pub shm_files: usize,
 }
 
 /// Removes every run directory whose server is no longer alive, with its `/dev/shm` objects.
 /// Runs of live servers (other tests, other users' runs) are left alone.
-pub fn sweep_stale() -> Swept {
-    let mut swept = Swept::default();
+pub fn sweep_stale() -> StaleRuns {
+    let mut swept = StaleRuns::default();
     let Ok(entries) = std::fs::read_dir(services::runs_dir()) else {
         return swept;
     };

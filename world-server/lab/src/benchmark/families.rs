@@ -8,17 +8,17 @@
 //! How a run is judged sits behind [`Judge`]; [`SummaryJudge`] reads the window-based outcome
 //! (`sim/classify.rs`) and the settling metrics (`sim/settling.rs`) from the run's summary.
 
-use crate::lab::benchmark::{Variant, median, run_in_process};
-use crate::lab::families::{self, Family};
-use crate::run::summary::RunSummary;
-use crate::scenario::{Overrides, Scenario};
+use crate::benchmark::{Variant, median, run_in_process};
+use crate::maps::families::{self, Family};
+use rendezvous_engine::run::summary::RunSummary;
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// How a run ended: the classes of `sim/classify.rs` ([`Outcome`]).
-pub use crate::sim::classify::Outcome as FailureClass;
+pub use rendezvous_engine::sim::classify::Outcome as FailureClass;
 
 /// Judges one run from its summary: the seam where the settling and classification work
 /// plugs in.
@@ -82,13 +82,13 @@ pub struct FamilyRequest {
     pub progress: bool,
 }
 
-/// The maps of one family as scenarios (parsed from the very text `maps --family` writes).
+/// The maps of one family as scenarios (the values `maps --family` writes as files).
 pub fn family_scenarios(family: Family, count: u64, seed: u64) -> Result<Vec<Scenario>, String> {
     (0..count)
         .map(|i| {
             let m = families::generate(family, seed, i);
             let path = PathBuf::from(format!("{}.toml", m.map.name));
-            Scenario::parse(&families::to_toml(&m, seed), &path, &Overrides::default())
+            Scenario::from_raw(families::to_raw(&m, seed), &path, &Overrides::default())
                 .map_err(|e| format!("{} map {}: {e}", family.name(), m.map.name))
         })
         .collect()
@@ -119,7 +119,7 @@ pub fn run_family(
         .flat_map(|m| (0..req.variants.len()).map(move |v| (m, v)))
         .collect();
     let started = Instant::now();
-    let runs = crate::lab::pool::parallel_map(
+    let runs = crate::pool::parallel_map(
         &tasks,
         req.jobs,
         req.progress,

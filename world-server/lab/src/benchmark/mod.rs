@@ -1,9 +1,11 @@
 //! `world-server benchmark DIR`: every map with every controller variant, in-process, and a
 //! table per variant of how often all robots arrive without contact, and how the others fail.
 
-use crate::run::summary::RunSummary;
-use crate::run::{RunPlan, Silent, run};
-use crate::scenario::{Overrides, Scenario};
+pub mod families;
+
+use rendezvous_engine::run::summary::RunSummary;
+use rendezvous_engine::run::{RunPlan, Silent, run};
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use serde::Serialize;
 use shared_types::{Circulation, ControllerKind};
 use std::fmt::Write as _;
@@ -50,8 +52,8 @@ impl std::fmt::Display for Variant {
     }
 }
 
-/// How a map's run went: decided from the run's last quarter (`crate::sim::classify`).
-pub use crate::sim::classify::Outcome;
+/// How a map's run went: decided from the run's last quarter (`rendezvous_engine::sim::classify`).
+pub use rendezvous_engine::sim::classify::Outcome;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct MapResult {
@@ -114,7 +116,7 @@ pub fn run_benchmark(
     let tasks: Vec<(usize, usize)> = (0..variants.len())
         .flat_map(|v| (0..maps.len()).map(move |m| (v, m)))
         .collect();
-    crate::lab::pool::parallel_map(
+    crate::pool::parallel_map(
         &tasks,
         jobs,
         progress,

@@ -1,5 +1,5 @@
 //! `world-server maps --family`: seeded map families that test what breaks nearest-point
-//! methods. `open` is the original generator ([`crate::lab::maps`], called, not copied, so its files
+//! methods. `open` is the original generator ([`crate::maps`], called, not copied, so its files
 //! stay byte for byte the same); the others, all with safe distance d = 2:
 //!
 //! - `narrow`: a wall across the way with one gap of width 1.5 d to 3 d;
@@ -11,9 +11,10 @@
 //! Every map is a plain scenario file whose description names the family and its drawn
 //! parameters. The same family, seed and index give the same map.
 
-use crate::lab::maps::{self, Map, extent, round3};
-use crate::sim::geometry::{ObstacleMap, ObstacleSpec};
-use crate::sim::rng::SplitMix64;
+use crate::maps::{self, Map, extent, round3};
+use rendezvous_engine::geometry::{ObstacleMap, ObstacleSpec};
+use rendezvous_engine::rng::SplitMix64;
+use rendezvous_engine::scenario::{self, RawScenario};
 use shared_types::Point2;
 use std::f64::consts::{PI, TAU};
 use std::path::{Path, PathBuf};
@@ -431,26 +432,20 @@ pub fn generate(family: Family, seed: u64, index: u64) -> FamilyMap {
     }
 }
 
-/// The map as a scenario file: `maps::to_toml` with the family's description and duration
-/// (`open` exactly as `maps::to_toml` writes it).
-pub fn to_toml(m: &FamilyMap, seed: u64) -> String {
-    let text = maps::to_toml(&m.map, seed);
-    if m.family == Family::Open {
-        return text;
+/// The map as a scenario value: [`maps::to_raw`] with the family's description and duration
+/// (`open` exactly as `maps::to_raw` makes it).
+pub fn to_raw(m: &FamilyMap, seed: u64) -> RawScenario {
+    let mut raw = maps::to_raw(&m.map, seed);
+    if m.family != Family::Open {
+        raw.description = Some(m.description.clone());
+        raw.world.duration = m.family.duration();
     }
-    text.lines()
-        .map(|line| {
-            if line.starts_with("description = ") {
-                format!("description = \"{}\"", m.description)
-            } else if line.starts_with("duration = ") {
-                format!("duration = {:?}", m.family.duration())
-            } else {
-                line.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-        + "\n"
+    raw
+}
+
+/// The map as a scenario file (what `maps --family --out` writes).
+pub fn to_toml(m: &FamilyMap, seed: u64) -> String {
+    scenario::to_toml(&to_raw(m, seed)).expect("a map has no faults")
 }
 
 /// Writes `count` maps of `family` into `dir`; returns their paths. `open` goes through

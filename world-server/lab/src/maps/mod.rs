@@ -3,10 +3,13 @@
 //! robots and the rendezvous point, well apart, and is written as a format-v1 scenario with
 //! explicit robot positions, so any build replays it the same. Same seed, same files.
 
-use crate::sim::geometry::{ObstacleMap, ObstacleSpec};
-use crate::sim::rng::SplitMix64;
+pub mod families;
+
+use rendezvous_engine::geometry::{ObstacleMap, ObstacleSpec};
+use rendezvous_engine::rng::SplitMix64;
+use rendezvous_engine::scenario::raw::{RawController, RawObstacle, RawRobots, RawWorld};
+use rendezvous_engine::scenario::{self, RawScenario};
 use shared_types::Point2;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 const ROBOTS: usize = 10;
@@ -185,65 +188,25 @@ fn place_robots(rng: &mut SplitMix64, start: Point2, map: &ObstacleMap) -> Optio
     Some(robots)
 }
 
-/// The map as a scenario file.
-pub fn to_toml(m: &Map, seed: u64) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "name = \"{}\"", m.name);
-    let _ = writeln!(
-        s,
-        "description = \"Benchmark map {} of `world-server maps --seed {seed}`\"",
+/// The map as a scenario value: ten robots at the drawn positions, modified NSB with the
+/// paper's circulation, 200 s at dt 0.01 in a 100 x 100 world.
+pub fn to_raw(m: &Map, seed: u64) -> RawScenario {
+    let mut world = RawWorld::new(Point2::new(0.0, 0.0), Point2::new(100.0, 100.0), 200.0);
+    world.seed = seed;
+    let robots = RawRobots::at(0.5, D, 4.0, 3.0, &m.robots);
+    let mut raw = RawScenario::new(m.name.clone(), world, robots, m.rendezvous);
+    raw.description = Some(format!(
+        "Benchmark map {} of `world-server maps --seed {seed}`",
         m.name
-    );
-    let _ = writeln!(
-        s,
-        "\n[world]\nbounds = [[0.0, 0.0], [100.0, 100.0]]\ndt = 0.01\nduration = 200.0\nseed = {seed}"
-    );
-    let _ = writeln!(
-        s,
-        "\n[robots]\nradius = 0.5\nsafe_distance = {D:?}\nsensing_range = 4.0\nmax_speed = 3.0"
-    );
-    let pts: Vec<String> = m
-        .robots
-        .iter()
-        .map(|p| format!("[{:?}, {:?}]", p.x, p.y))
-        .collect();
-    let _ = writeln!(s, "positions = [\n    {},\n]", pts.join(",\n    "));
-    let _ = writeln!(
-        s,
-        "\n[rendezvous]\npoint = [{:?}, {:?}]",
-        m.rendezvous.x, m.rendezvous.y
-    );
-    let _ = writeln!(
-        s,
-        "\n[controller]\nkind = \"modified-nsb\"\ncirculation = \"paper\""
-    );
-    for o in &m.obstacles {
-        let _ = writeln!(s, "\n[[obstacles]]");
-        match o {
-            ObstacleSpec::Circle { center, radius } => {
-                let _ = writeln!(
-                    s,
-                    "kind = \"circle\"\ncenter = [{:?}, {:?}]\nradius = {radius:?}",
-                    center.x, center.y
-                );
-            }
-            ObstacleSpec::Rectangle { min, max, angle } => {
-                let _ = writeln!(
-                    s,
-                    "kind = \"rectangle\"\nmin = [{:?}, {:?}]\nmax = [{:?}, {:?}]\nangle = {angle:?}",
-                    min.x, min.y, max.x, max.y
-                );
-            }
-            ObstacleSpec::Polygon { points } => {
-                let pts: Vec<String> = points
-                    .iter()
-                    .map(|p| format!("[{:?}, {:?}]", p.x, p.y))
-                    .collect();
-                let _ = writeln!(s, "kind = \"polygon\"\npoints = [{}]", pts.join(", "));
-            }
-        }
-    }
-    s
+    ));
+    raw.controller = RawController::new("modified-nsb");
+    raw.obstacles = m.obstacles.iter().map(RawObstacle::from).collect();
+    raw
+}
+
+/// The map as a scenario file (what `maps --out` writes).
+pub fn to_toml(m: &Map, seed: u64) -> String {
+    scenario::to_toml(&to_raw(m, seed)).expect("a map has no faults")
 }
 
 /// Writes `count` maps into `dir`; returns their paths.
@@ -262,7 +225,7 @@ pub fn write_maps(count: u64, seed: u64, dir: &Path) -> std::io::Result<Vec<Path
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{Overrides, Scenario};
+    use rendezvous_engine::scenario::{Overrides, Scenario};
 
     #[test]
     fn maps_are_valid_scenarios_and_repeat() {

@@ -11,13 +11,13 @@
 //! but under names of its own), so floors never collide with each other or with a run, and
 //! everything is removed when the floor ends.
 
-use crate::run::summary::{Latency, latency};
 use iceoryx2::config::Config;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use rendezvous_engine::run::summary::{Latency, latency};
 use shared_types::services::process_alive;
 use std::path::{Path as StdPath, PathBuf};
 use std::process::{Child, Stdio};
@@ -116,7 +116,7 @@ impl FloorId {
 
 /// Removes the floors whose bench process is gone (a bench killed mid-floor): every
 /// `rdvfl-<pid>-<k>` root and `rdvfl_<pid>_<k>_*` object with a dead `<pid>` (hex).
-pub fn sweep_stale() -> super::Swept {
+pub fn sweep_stale() -> crate::Leftovers {
     let mut ids: Vec<FloorId> = Vec::new();
     for e in shm_entries(ROOT_PREFIX)
         .into_iter()
@@ -128,7 +128,7 @@ pub fn sweep_stale() -> super::Swept {
         }
     }
     ids.retain(|id| creator(id).is_some_and(|pid| !process_alive(pid)));
-    let mut swept = super::Swept::default();
+    let mut swept = crate::Leftovers::default();
     for id in ids {
         let removed = id.remove().is_empty();
         swept.note(id.0, removed);

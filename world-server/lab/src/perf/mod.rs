@@ -2,7 +2,7 @@
 //! measured in the same invocation, so ratios survive a noisy machine.
 //!
 //! - lockstep tick time with N agent processes, against two baselines: the bare iceoryx2
-//!   floor ([`super::floor`]: one publisher, N subscriber processes, one event each way,
+//!   floor ([`floor`]: one publisher, N subscriber processes, one event each way,
 //!   written without the project's transport), and the project's own transport with echo
 //!   agents that answer at once and no world;
 //! - start-up per N: spawn to all joined, teardown, a whole 0.1-s run, and the floor's own
@@ -11,11 +11,18 @@
 //! - in-process throughput at large N;
 //! - the recorder's sustained frame rate.
 
-use crate::run::run_dir::RunDir;
-use crate::run::summary::{Latency, latency};
-use crate::run::{Agents, RecordRequest, RunPlan, Silent, Timing, run};
-use crate::scenario::{Overrides, Scenario};
-use crate::transport::{AgentLink, ProcessAgents, ProcessOptions, process_agent_limit};
+pub mod floor;
+pub mod floor_agent;
+pub mod veth;
+pub mod zenoh;
+
+use rendezvous_engine::geometry::ObstacleSpec;
+use rendezvous_engine::run::summary::{Latency, latency};
+use rendezvous_engine::run::{Agents, RecordRequest, RunPlan, Silent, Timing, run};
+use rendezvous_engine::scenario::raw::{RawObstacle, RawRobots, RawWorld};
+use rendezvous_engine::scenario::{self, Overrides, RawScenario, Scenario};
+use rendezvous_engine::transport::run_dir::RunDir;
+use rendezvous_engine::transport::{AgentLink, ProcessAgents, ProcessOptions, process_agent_limit};
 use serde::Serialize;
 use shared_types::frame::{FrameHeader, RobotFrame};
 use shared_types::services::RunId;
@@ -164,33 +171,46 @@ pub struct BenchReport {
     pub inprocess: Vec<ThroughputRow>,
     pub recorder: Option<RecorderRow>,
     /// Lockstep over Zenoh (loopback and across a veth pair) against iceoryx2 (`perf_zenoh`).
-    pub zenoh: Vec<super::perf_zenoh::ZenohRow>,
+    pub zenoh: Vec<zenoh::ZenohRow>,
     /// Why the veth column is empty, when it is (no root, no `ip netns`, `--no-veth`).
     pub zenoh_veth_note: Option<String>,
 }
 
 /// A swarm of `n` robots spread over a world sized for them, one obstacle in the middle.
 pub fn swarm(n: usize, duration: f64, seed: u64) -> Result<Scenario, String> {
-    Scenario::parse(
-        &swarm_toml(n, duration, seed),
-        Path::new("bench.toml"),
+    Scenario::from_raw(
+        swarm_raw(n, duration, seed),
+        Path::new("bench swarm"),
         &Overrides::default(),
     )
     .map_err(|e| e.to_string())
 }
 
-/// The scenario file of [`swarm`] (for runs the bench starts as a separate process).
-pub fn swarm_toml(n: usize, duration: f64, seed: u64) -> String {
+/// [`swarm`] as a value: `n` robots placed at random (seeded) in a square of side
+/// `max(60, sqrt(16 n))`, modified NSB clockwise, a circle of radius 3 halfway to the goal.
+pub fn swarm_raw(n: usize, duration: f64, seed: u64) -> RawScenario {
     let side = ((n as f64 * 16.0).sqrt()).max(60.0).ceil();
     let c = side / 2.0;
-    format!(
-        "name = \"bench-{n}\"\n[world]\nbounds = [[0.0, 0.0], [{side:?}, {side:?}]]\ndt = 0.01\nduration = {duration:?}\nseed = {seed}\n\
-         [robots]\nradius = 0.5\nsafe_distance = 2.0\nsensing_range = 4.0\nmax_speed = 3.0\n[robots.random]\ncount = {n}\nregion = [[1.0, 1.0], [{hi:?}, {hi:?}]]\n\
-         [rendezvous]\npoint = [{c:?}, {c:?}]\n[controller]\nkind = \"modified-nsb\"\ncirculation = \"clockwise\"\n\
-         [[obstacles]]\nkind = \"circle\"\ncenter = [{q:?}, {q:?}]\nradius = 3.0\n",
-        hi = side - 1.0,
-        q = c * 0.5,
-    )
+    let mut world = RawWorld::new(Point2::new(0.0, 0.0), Point2::new(side, side), duration);
+    world.seed = seed;
+    let robots = RawRobots::at(0.5, 2.0, 4.0, 3.0, &[]).random(
+        n as u64,
+        Point2::new(1.0, 1.0),
+        Point2::new(side - 1.0, side - 1.0),
+    );
+    let mut raw = RawScenario::new(format!("bench-{n}"), world, robots, Point2::new(c, c));
+    raw.controller.circulation = "clockwise".into();
+    let q = c * 0.5;
+    raw.obstacles.push(RawObstacle::from(&ObstacleSpec::Circle {
+        center: Point2::new(q, q),
+        radius: 3.0,
+    }));
+    raw
+}
+
+/// The scenario file of [`swarm`] (for runs the bench starts as a separate process).
+pub fn swarm_toml(n: usize, duration: f64, seed: u64) -> String {
+    scenario::to_toml(&swarm_raw(n, duration, seed)).expect("the swarm has no faults")
 }
 
 fn process_opts(spec: &BenchSpec, run: RunId, echo: bool, n: usize) -> ProcessOptions {
@@ -261,7 +281,7 @@ fn project(
     n: usize,
     seconds: f64,
     timing: Timing,
-) -> Result<crate::run::summary::RunSummary, String> {
+) -> Result<rendezvous_engine::run::summary::RunSummary, String> {
     project_with(spec, n, seconds, timing, None)
 }
 
@@ -272,7 +292,7 @@ fn project_with(
     seconds: f64,
     timing: Timing,
     record: Option<RecordRequest>,
-) -> Result<crate::run::summary::RunSummary, String> {
+) -> Result<rendezvous_engine::run::summary::RunSummary, String> {
     let sc = swarm(n, seconds, 1)?;
     let plan = RunPlan {
         agents: Agents::Process(process_opts(spec, RunId::fresh(), false, n)),
@@ -287,7 +307,7 @@ fn recorder_rate(spec: &BenchSpec) -> Result<RecorderRow, String> {
     use recorder::{RecordOptions, Recording};
     let n = spec.recorder_robots;
     let sc = swarm(n, 1.0, 1)?;
-    let info = crate::record::world_info(&sc, Default::default());
+    let info = rendezvous_engine::record::world_info(&sc, Default::default());
     let path = spec
         .recorder_dir
         .join(format!("bench-recorder-{}.mcap", std::process::id()));
@@ -348,7 +368,7 @@ fn load_average() -> [f64; 3] {
 
 /// Refuses agent counts no run could start: 0, or more than one run may start.
 pub fn check_agent_counts(asked: &[usize]) -> Result<(), String> {
-    let max = crate::cli::MAX_PROCESS_AGENTS;
+    let max = rendezvous_engine::transport::MAX_PROCESS_AGENTS;
     match asked.iter().find(|&&n| n == 0 || n > max) {
         Some(n) => Err(format!("bench --ns: {n} agents is not within 1 to {max}")),
         None if asked.is_empty() => Err("bench --ns: no agent counts".into()),
@@ -385,7 +405,7 @@ fn at_scale(
     say: &dyn Fn(String),
 ) -> Result<(LockstepRow, StartupRow), String> {
     say(format!("{n} agent processes: bare iceoryx2 floor"));
-    let f = super::floor::measure(&spec.floor_bin, n, spec.lockstep_ticks)?;
+    let f = floor::measure(&spec.floor_bin, n, spec.lockstep_ticks)?;
     say(format!("{n} agent processes: transport with echo agents"));
     let t = transport(spec, n, spec.lockstep_ticks)?;
     say(format!("{n} agent processes: lockstep run"));
@@ -479,7 +499,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         lockstep.push(l);
         startup.push(s);
     }
-    let zenoh = super::perf_zenoh::rows(spec, &say)?;
+    let zenoh = zenoh::rows(spec, &say)?;
     say(format!(
         "realtime, {} agents, {} s",
         spec.realtime_agents, spec.realtime_seconds
@@ -489,7 +509,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
     for &n in &spec.inprocess_robots {
         say(format!("in-process, {n} robots"));
         let sc = swarm(n, spec.inprocess_ticks as f64 * 0.01, 1)?;
-        let s = crate::lab::benchmark::run_in_process(&sc);
+        let s = crate::benchmark::run_in_process(&sc);
         inprocess.push(ThroughputRow {
             robots: n,
             ticks: s.ticks,
@@ -585,10 +605,7 @@ pub fn table(r: &BenchReport) -> String {
     s.push('\n');
     lockstep_table(&mut s, r);
     startup_table(&mut s, r);
-    s.push_str(&super::perf_zenoh::table(
-        &r.zenoh,
-        r.zenoh_veth_note.as_deref(),
-    ));
+    s.push_str(&zenoh::table(&r.zenoh, r.zenoh_veth_note.as_deref()));
     if let Some(rt) = &r.realtime {
         let _ = writeln!(
             s,

@@ -8,10 +8,10 @@
 //! netns exec <agents ns> robot-agent"`. The latency is the run summary's own
 //! `tick_latency_us`, the same figure the loopback and iceoryx2 rows report.
 
-use super::netns::{NetnsPair, SERVER_IP};
-use super::perf::{BenchSpec, swarm_toml};
-use super::perf_zenoh::Measured;
-use crate::run::summary::Latency;
+use super::zenoh::Measured;
+use super::{BenchSpec, swarm_toml};
+use crate::netns::{NetnsPair, SERVER_IP};
+use rendezvous_engine::run::summary::Latency;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::Command;

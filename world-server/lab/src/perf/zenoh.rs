@@ -3,9 +3,9 @@
 //! over iceoryx2 measured in the same invocation. Without the cargo feature `zenoh` the
 //! rows are left out and the table says so.
 
-use super::netns::NetnsPair;
-use super::perf::{BenchSpec, swarm};
-use crate::run::summary::Latency;
+use super::{BenchSpec, swarm};
+use crate::netns::NetnsPair;
+use rendezvous_engine::run::summary::Latency;
 use serde::Serialize;
 use std::fmt::Write as _;
 
@@ -59,7 +59,7 @@ fn veth_pair(spec: &BenchSpec) -> Result<NetnsPair, String> {
 /// The rows, or none in a build without Zenoh. A veth run that fails empties the column
 /// with a note (the other rows stand); a digest that differs fails the bench.
 pub fn rows(spec: &BenchSpec, say: &dyn Fn(String)) -> Result<ZenohSection, String> {
-    if !crate::transport::zenoh::AVAILABLE {
+    if !rendezvous_engine::transport::zenoh::AVAILABLE {
         return Ok(ZenohSection::default());
     }
     let mut pair = veth_pair(spec);
@@ -93,7 +93,7 @@ fn veth_run(
     say(format!(
         "lockstep over zenoh, {n} agents: across a veth pair"
     ));
-    match super::perf_veth::measure(spec, p, n, seconds) {
+    match super::veth::measure(spec, p, n, seconds) {
         Ok(m) => Some(m),
         Err(e) => {
             say(format!("veth pair: {e}"));
@@ -143,8 +143,8 @@ fn same_trajectory(n: usize, iox: &Measured, others: [Option<&Measured>; 2]) -> 
 /// The tick latency and digest of a lockstep process run of `n` agents, over Zenoh or
 /// iceoryx2.
 fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Measured, String> {
-    use crate::run::{Agents, RunPlan, Silent, run};
-    use crate::transport::{ProcessOptions, ZenohOptions, zenoh as z};
+    use rendezvous_engine::run::{Agents, RunPlan, Silent, run};
+    use rendezvous_engine::transport::{ProcessOptions, ZenohOptions, zenoh as z};
     use shared_types::services::RunId;
     use std::time::Duration;
     let mut p = ProcessOptions::new(RunId::fresh(), spec.agent_bin.clone(), n);
@@ -182,7 +182,7 @@ fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Meas
 /// The table's Zenoh section.
 pub fn table(rows: &[ZenohRow], veth_note: Option<&str>) -> String {
     let mut s = String::new();
-    if !crate::transport::zenoh::AVAILABLE {
+    if !rendezvous_engine::transport::zenoh::AVAILABLE {
         s.push_str("\nlockstep over zenoh: not measured (this build has no Zenoh; rebuild with --features world-server/zenoh)\n");
         return s;
     }

@@ -3,10 +3,10 @@
 //! Point `k` of a sweep is a mixed-radix number over the axes (the last axis fastest), so a
 //! point's values depend only on its index: what makes `--shard` slices stable.
 
-use crate::lab::benchmark::Variant;
-use crate::scenario::fault_fields::fault_field_list;
-use crate::scenario::{Overrides, Scenario};
-use crate::sim::faults::FaultSpec;
+use crate::benchmark::Variant;
+use rendezvous_engine::fault_field_list;
+use rendezvous_engine::scenario::{Overrides, Scenario};
+use rendezvous_engine::sim::faults::FaultSpec;
 use serde::{Deserialize, Serialize};
 
 /// When a swept column of `runs.csv`, or a plot against it, appears.
@@ -50,7 +50,7 @@ impl AxisDef {
     }
 
     /// How many points the axis spans (an empty axis is the scenario's one value).
-    pub fn len(&self) -> usize {
+    pub fn points(&self) -> usize {
         self.values.len().max(1)
     }
 
@@ -180,15 +180,16 @@ fn labels(vs: &[Variant]) -> Vec<String> {
 
 /// The number of points of these axes, `None` past `usize`.
 pub fn point_count(axes: &[AxisDef]) -> Option<usize> {
-    axes.iter().try_fold(1usize, |n, a| n.checked_mul(a.len()))
+    axes.iter()
+        .try_fold(1usize, |n, a| n.checked_mul(a.points()))
 }
 
 /// Point `k`'s value index on every axis: `k` in the mixed radix of the axis lengths.
 fn digits(axes: &[AxisDef], mut k: usize) -> Vec<usize> {
     let mut d = vec![0; axes.len()];
     for (slot, a) in d.iter_mut().zip(axes).rev() {
-        *slot = k % a.len();
-        k /= a.len();
+        *slot = k % a.points();
+        k /= a.points();
     }
     d
 }

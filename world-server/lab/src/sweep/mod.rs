@@ -3,11 +3,15 @@
 //! `runs.csv` with one row per run, SVG plots (`lab/sweep_plots.rs`) and a table. A shard
 //! (`lab/shard.rs`) runs a slice of the points; its rows merge back into the same outputs.
 
-use crate::lab::benchmark::run_in_process;
-use crate::lab::sweep_axes::{AxisDef, SweepSpec, swept_cells};
-use crate::lab::sweep_plots::{consensus_plot, share_by, share_plot};
-use crate::scenario::{Scenario, ScenarioError};
-use crate::sim::classify::Outcome;
+pub mod axes;
+pub mod plots;
+pub mod shard;
+
+use crate::benchmark::run_in_process;
+use crate::sweep::axes::{AxisDef, SweepSpec, swept_cells};
+use crate::sweep::plots::{consensus_plot, share_by, share_plot};
+use rendezvous_engine::scenario::{Scenario, ScenarioError};
+use rendezvous_engine::sim::classify::Outcome;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -155,8 +159,7 @@ pub fn run_sweep(
         .map(|&k| Scenario::load(path, &spec.overrides(k)))
         .collect::<Result<Vec<_>, _>>()?;
     let label = |sc: &Scenario| format!("{} seed {}", sc.controller.kind.name(), sc.seed);
-    let summaries =
-        crate::lab::pool::parallel_map(&scenarios, jobs, progress, label, run_in_process);
+    let summaries = crate::pool::parallel_map(&scenarios, jobs, progress, label, run_in_process);
     let axes = spec.axes();
     let columns = shown_columns(&axes);
     scenarios

@@ -2,11 +2,11 @@
 //! controller, and the distribution of time to consensus. They read [`Row`]s only, so a
 //! merged sweep draws the same plots as an unsharded one.
 
-use crate::lab::sweep::Row;
+use crate::sweep::Row;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Share of successful runs ([`crate::lab::sweep::RowStats::success`]), per controller and
+/// Share of successful runs ([`crate::sweep::RowStats::success`]), per controller and
 /// value of the swept column `x` (rows without a number there are left out).
 pub fn share_by(rows: &[Row], x: &str) -> BTreeMap<String, Vec<(f64, f64)>> {
     let mut acc: BTreeMap<String, BTreeMap<u64, (f64, usize, usize)>> = BTreeMap::new();

@@ -4,8 +4,8 @@
 //! that the shards belong to one sweep and cover each point once, and rebuilds the rows in
 //! the unsharded order.
 
-use crate::lab::sweep::{Row, SweepError, shown_columns};
-use crate::lab::sweep_axes::{AxisDef, SweepSpec};
+use crate::sweep::axes::{AxisDef, SweepSpec};
+use crate::sweep::{Row, SweepError, shown_columns};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
