@@ -406,7 +406,17 @@ impl LiveRun {
     /// Waits for the run to end; its exit status and the rest of its stderr.
     pub fn wait(mut self) -> (std::process::ExitStatus, String) {
         let status = self.child.wait().expect("world-server exits");
-        let rest: Vec<String> = self.stderr.try_iter().collect();
+        // The reader thread forwards stderr line by line and ends at EOF: wait for it (a few
+        // seconds at most, should a child still hold the pipe), not only for what it has
+        // forwarded so far, which on a loaded machine may lack the last lines.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        let mut rest = Vec::new();
+        while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
+            match self.stderr.recv_timeout(left) {
+                Ok(line) => rest.push(line),
+                Err(_) => break,
+            }
+        }
         (status, rest.join("\n"))
     }
 }
