@@ -93,6 +93,8 @@ class Mode(enum.IntEnum):
     FOLLOW_WALL_AVOID_ROBOT = 5
     #: Set by the world for a tick without a valid command; an agent never sends it.
     MISSED = 6
+    #: The barrier certificate's QP had no solution: the agent commanded zero velocity.
+    BARRIER_STOP = 7
 
 
 class ControllerKind(enum.IntEnum):
@@ -103,6 +105,7 @@ class ControllerKind(enum.IntEnum):
     MODIFIED_NSB = 2
     ROBUST_NSB = 3
     ORCA = 4
+    CBF = 5
 
 
 class Circulation(enum.IntEnum):
@@ -192,6 +195,9 @@ class ControllerParams(_Message):
         ("k_fw", ctypes.c_double),
         ("safe_distance", ctypes.c_double),
         ("max_speed", ctypes.c_double),
+        # Barrier certificate gain and distance (`cbf`, the filter of `robust-nsb`).
+        ("gamma", ctypes.c_double),
+        ("barrier_distance", ctypes.c_double),
     ]
 
 

@@ -35,6 +35,7 @@ pub fn mode_color(mode: Mode) -> Color {
         Mode::FollowWall => rgba(0.95, 0.85, 0.10, 1.0),
         Mode::FollowWallAvoidRobot => rgba(0.75, 0.50, 0.20, 1.0),
         Mode::Missed => rgba(0.50, 0.50, 0.50, 1.0),
+        Mode::BarrierStop => rgba(0.85, 0.15, 0.15, 1.0),
     }
 }
 

@@ -1,5 +1,6 @@
 //! Dispatch from an agent's configuration to its control law, and the agent's own state.
 
+use crate::cbf::cbf;
 use crate::follow_wall::FollowWall;
 use crate::orca::orca;
 use crate::tasks::AvoidTask;
@@ -98,6 +99,10 @@ pub fn decide(
         }
         ControllerKind::Orca => {
             let (v, m) = orca(params, sensing, config.goal, state.velocity);
+            (v, m, ControllerState::default())
+        }
+        ControllerKind::Cbf => {
+            let (v, m) = cbf(params, &p);
             (v, m, ControllerState::default())
         }
     };

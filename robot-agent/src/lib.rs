@@ -6,6 +6,7 @@
 //! state. Nothing here can see the map or another robot's state, so the same code runs
 //! in-process and inside a separate agent process.
 
+mod cbf;
 mod controller;
 mod follow_wall;
 mod go_to_goal;

@@ -29,7 +29,12 @@
 //!    nearest robot's null space. The projection leaves a tangential goal component that keeps
 //!    a crowd circling for ever; the sum is the gradient of one potential shared by the swarm,
 //!    so the crowd settles (docs/settling.md).
+//! 9. **A barrier certificate last** (every mode): the velocity of rules 1-8 goes through
+//!    the safety filter of `cbf` (Wang, Ames & Egerstedt 2017), with robot centres kept
+//!    `0.6 d` apart and `0.35 d` from the sensed obstacle point, so the filter leaves the law
+//!    alone except right before a contact (docs/controllers.md says when it cannot collide).
 
+use crate::cbf::{Barriers, Keep, safety_filter};
 use crate::controller::Perception;
 use crate::follow_wall::{FollowWall, Turn};
 use crate::modified_nsb::{next_follow, with_obstacle_priority};
@@ -45,8 +50,31 @@ const BODIES_FIRST: f64 = 0.75;
 const GATHER_INNER: f64 = 3.0;
 /// Beyond this many `d` of the goal the NSB projection applies in full.
 const GATHER_OUTER: f64 = 4.0;
+/// The safety filter keeps robot centres this many `d` apart: past the bodies' contact
+/// (`2 radius`, 0.5 d on the shipped maps) and inside the `d` the NSB laws work at.
+const KEEP_ROBOT: f64 = 0.6;
+/// ... and centres this many `d` from the sensed obstacle point (contact at `radius`, 0.25 d).
+const KEEP_OBSTACLE: f64 = 0.35;
 
+/// Rules 1-8 and the safety filter after them (rule 9).
 pub fn robust_nsb(
+    params: &ControllerParams,
+    p: &Perception,
+    follow: Option<FollowWall>,
+) -> (V2, Mode, Option<FollowWall>) {
+    let (v, mode, follow) = nominal(params, p, follow);
+    let d = params.safe_distance;
+    let keep = Keep {
+        robot: KEEP_ROBOT * d,
+        obstacle: KEEP_OBSTACLE * d,
+    };
+    let barriers = Barriers::sensed(params.gamma, keep, p);
+    let (v, mode) = safety_filter(v, mode, &barriers, params.max_speed);
+    (v, mode, follow)
+}
+
+/// Rules 1-8: the law before its safety filter.
+fn nominal(
     params: &ControllerParams,
     p: &Perception,
     follow: Option<FollowWall>,

@@ -21,15 +21,18 @@ pub enum ControllerKind {
     RobustNsb = 3,
     /// ORCA (van den Berg et al. 2011), the field's decentralised baseline.
     Orca = 4,
+    /// Safety barrier certificates (Wang, Ames & Egerstedt 2017) around go-to-goal.
+    Cbf = 5,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 5] = [
+    pub const ALL: [ControllerKind; 6] = [
         ControllerKind::GoToGoal,
         ControllerKind::Nsb,
         ControllerKind::ModifiedNsb,
         ControllerKind::RobustNsb,
         ControllerKind::Orca,
+        ControllerKind::Cbf,
     ];
 
     pub const fn name(self) -> &'static str {
@@ -39,6 +42,7 @@ impl ControllerKind {
             ControllerKind::ModifiedNsb => "modified-nsb",
             ControllerKind::RobustNsb => "robust-nsb",
             ControllerKind::Orca => "orca",
+            ControllerKind::Cbf => "cbf",
         }
     }
 
@@ -103,7 +107,19 @@ pub struct ControllerParams {
     /// d, the safe distance.
     pub safe_distance: f64,
     pub max_speed: f64,
+    /// gamma (1/s), the barrier certificate's class-K gain: `h` may shrink at most at rate
+    /// `gamma h` (`cbf`, and the safety filter at the end of `robust-nsb`). Added after the
+    /// first layout, at the end, so every earlier field keeps its offset.
+    pub gamma: f64,
+    /// D, the distance the barrier keeps between robot centres and from the sensed obstacle
+    /// point (`h = |x - x_j|^2 - D^2`); the scenario's default is `d`.
+    pub barrier_distance: f64,
 }
+
+/// The default barrier gain gamma (1/s): a robot closing on another at the sensing range (4)
+/// with `D = d = 2` is not slowed yet, and the discrete-time guarantee (`gamma dt <= 1`)
+/// holds down to `dt = 0.2 s`.
+pub const DEFAULT_GAMMA: f64 = 5.0;
 
 impl Default for ControllerParams {
     fn default() -> Self {
@@ -115,6 +131,8 @@ impl Default for ControllerParams {
             k_fw: 2.0,
             safe_distance: 2.0,
             max_speed: 3.0,
+            gamma: DEFAULT_GAMMA,
+            barrier_distance: 2.0,
         }
     }
 }

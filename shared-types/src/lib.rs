@@ -20,7 +20,7 @@ pub mod services;
 pub mod wire;
 
 pub use command::Command;
-pub use config::{AgentConfig, Circulation, ControllerKind, ControllerParams};
+pub use config::{AgentConfig, Circulation, ControllerKind, ControllerParams, DEFAULT_GAMMA};
 pub use frame::FrameFlags;
 pub use mode::{Mode, ModeCounts};
 pub use point::Point2;

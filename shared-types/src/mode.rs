@@ -18,10 +18,13 @@ pub enum Mode {
     FollowWallAvoidRobot = 5,
     /// No valid command reached the world this tick; the robot held still.
     Missed = 6,
+    /// The barrier certificate's QP had no solution (or the solver failed): the agent
+    /// commanded zero velocity (`cbf`, and the safety filter of `robust-nsb`).
+    BarrierStop = 7,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 7] = [
+    pub const ALL: [Mode; 8] = [
         Mode::GoToGoal,
         Mode::AvoidObstacle,
         Mode::AvoidRobot,
@@ -29,6 +32,7 @@ impl Mode {
         Mode::FollowWall,
         Mode::FollowWallAvoidRobot,
         Mode::Missed,
+        Mode::BarrierStop,
     ];
 
     /// The stable name used in summaries, recordings and tables.
@@ -41,6 +45,7 @@ impl Mode {
             Mode::FollowWall => "follow-wall",
             Mode::FollowWallAvoidRobot => "follow-wall-avoid-robot",
             Mode::Missed => "missed",
+            Mode::BarrierStop => "barrier-stop",
         }
     }
 

@@ -55,7 +55,7 @@ const POINT_LEN: usize = 16;
 const SENSING_LEN: usize =
     8 + 8 + 4 + 4 + POINT_LEN + (2 * POINT_LEN + 8) + 4 + 4 + 2 * MAX_NEIGHBOURS * POINT_LEN;
 const COMMAND_LEN: usize = 4 + 4 + 8 + POINT_LEN;
-const CONFIG_LEN: usize = 4 + 4 + POINT_LEN + 4 + 4 + 5 * 8;
+const CONFIG_LEN: usize = 4 + 4 + POINT_LEN + 4 + 4 + 7 * 8;
 
 /// A message that this build cannot read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -262,6 +262,8 @@ pub fn encode_config(c: &AgentConfig, out: &mut Vec<u8>) {
         k_fw,
         safe_distance,
         max_speed,
+        gamma,
+        barrier_distance,
     } = params;
     let mut w = Writer::start(out, Kind::AgentConfig);
     w.u32(robot_id);
@@ -269,9 +271,17 @@ pub fn encode_config(c: &AgentConfig, out: &mut Vec<u8>) {
     w.point(goal);
     w.u32(kind as u32);
     w.u32(circulation as u32);
-    [k_gtg, lambda_ob, k_fw, safe_distance, max_speed]
-        .into_iter()
-        .for_each(|v| w.f64(v));
+    [
+        k_gtg,
+        lambda_ob,
+        k_fw,
+        safe_distance,
+        max_speed,
+        gamma,
+        barrier_distance,
+    ]
+    .into_iter()
+    .for_each(|v| w.f64(v));
 }
 
 pub fn decode_config(bytes: &[u8]) -> Result<AgentConfig, WireError> {
@@ -302,6 +312,8 @@ pub fn decode_config(bytes: &[u8]) -> Result<AgentConfig, WireError> {
         k_fw: r.f64(),
         safe_distance: r.f64(),
         max_speed: r.f64(),
+        gamma: r.f64(),
+        barrier_distance: r.f64(),
     };
     Ok(AgentConfig {
         robot_id,
@@ -397,11 +409,12 @@ mod tests {
         }
     }
     prop_compose! {
-        fn config()(id in any::<u32>(), goal in point(), k in 0usize..5, c in 0usize..3,
-            g in prop::array::uniform5(finite())) -> AgentConfig {
+        fn config()(id in any::<u32>(), goal in point(), k in 0usize..6, c in 0usize..3,
+            g in prop::array::uniform7(finite())) -> AgentConfig {
             AgentConfig { robot_id: id, _reserved: 0, goal, params: ControllerParams {
                 kind: ControllerKind::ALL[k], circulation: Circulation::ALL[c], k_gtg: g[0],
-                lambda_ob: g[1], k_fw: g[2], safe_distance: g[3], max_speed: g[4] } }
+                lambda_ob: g[1], k_fw: g[2], safe_distance: g[3], max_speed: g[4], gamma: g[5],
+                barrier_distance: g[6] } }
         }
     }
 

@@ -231,6 +231,49 @@ fn crowd_has_30_robots_or_more_from_2_to_4_sides() {
 }
 
 #[test]
+fn bigger_crowds_scale_their_world_and_duration() {
+    for (family, n) in [(Family::Crowd64, 64), (Family::Crowd128, 128)] {
+        let k = families::crowd_scale(Some(n));
+        let m = families::generate(family, 1, 0);
+        assert_eq!(m.map.robots.len(), n);
+        assert_eq!(m.world, 100.0 * k);
+        assert_eq!(m.duration, (100.0 * k).round());
+        let s = scenario(&m, 1);
+        assert_eq!(s.bounds[1].x, 100.0 * k);
+        assert!(k > 1.3, "{family:?}: scale {k}");
+        // `maps --family crowd --robots N` draws the same maps.
+        assert_eq!(
+            families::generate_with(Family::Crowd, 1, 0, Some(n))
+                .map
+                .robots,
+            m.map.robots
+        );
+    }
+    // The drawn crowds keep their 100 x 100 world.
+    assert_eq!(families::generate(Family::Crowd, 1, 0).world, 100.0);
+    let tmp = Scratch::new("families-robots");
+    let out = tmp.path("maps");
+    maps_cli(&[
+        "--family",
+        "crowd",
+        "--robots",
+        "40",
+        "--count",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = Scenario::load(&out.join("crowd-000.toml"), &Overrides::default()).unwrap();
+    assert_eq!(s.positions.len(), 40);
+    let refused = output(
+        tool("world-server")
+            .args(["maps", "--family", "narrow", "--robots", "40", "--out"])
+            .arg(tmp.path("no")),
+    );
+    assert_eq!(refused.status.code(), Some(2));
+}
+
+#[test]
 fn family_benchmark_writes_a_table_per_family_and_overall() {
     let tmp = Scratch::new("families-bench");
     let out = tmp.path("out");

@@ -137,6 +137,8 @@ fn rust_layouts() -> Value {
             k_fw,
             safe_distance,
             max_speed,
+            gamma,
+            barrier_distance,
         }),
         rust_layout!(AgentConfig {
             robot_id,

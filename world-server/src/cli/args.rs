@@ -30,7 +30,8 @@ pub enum Command {
     /// Write seeded random benchmark maps (scenario files with explicit robot positions).
     Maps {
         /// Map family: open (the original maps), narrow (a wall with one gap), slalom (a row
-        /// of obstacles), clutter (8-12 obstacles), crowd (30+ robots from several sides).
+        /// of obstacles), clutter (8-12 obstacles), crowd (30+ robots from several sides),
+        /// crowd-64 and crowd-128 (crowds of that size in scaled worlds).
         #[arg(long, value_enum, default_value = "open")]
         family: Family,
         /// How many maps.
@@ -39,6 +40,10 @@ pub enum Command {
         /// Seed of the map set: the same seed writes the same files, byte for byte.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// With --family crowd: robots per map (2 to 10000) instead of the drawn 30-36; the
+        /// map is scaled by sqrt(N / 33) (at least 1) and so is its duration.
+        #[arg(long)]
+        robots: Option<usize>,
         /// Folder to write `map-NNN.toml` into: new or empty, unless --force.
         #[arg(long)]
         out: PathBuf,
@@ -105,7 +110,8 @@ pub struct BenchmarkArgs {
     /// Folder of scenario files (see `maps`); not with `--families`.
     #[arg(required_unless_present = "families", conflicts_with = "families")]
     pub dir: Option<PathBuf>,
-    /// Map families, comma-separated: open, narrow, slalom, clutter, crowd.
+    /// Map families, comma-separated: open, narrow, slalom, clutter, crowd, crowd-64,
+    /// crowd-128.
     #[arg(long, value_delimiter = ',', value_enum)]
     pub families: Vec<Family>,
     /// With `--families`: maps per family [default: 50].

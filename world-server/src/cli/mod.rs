@@ -28,9 +28,10 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             family,
             count,
             seed,
+            robots,
             out,
             force,
-        } => maps(family, count, seed, &out, force),
+        } => maps(family, (count, seed, robots), &out, force),
         Command::Bench {
             json,
             quick,
@@ -164,18 +165,31 @@ pub(crate) fn sibling(name: &str) -> Option<PathBuf> {
 /// `world-server maps`.
 pub fn maps(
     family: crate::lab::families::Family,
-    count: u64,
-    seed: u64,
+    (count, seed, robots): (u64, u64, Option<usize>),
     out: &Path,
     force: bool,
 ) -> Result<u8, CliError> {
+    use crate::lab::families::Family;
     if count == 0 || count > 100_000 {
         return Err(CliError::BadInput(format!(
             "--count must be 1 to 100000, got {count}"
         )));
     }
+    if let Some(n) = robots {
+        if family != Family::Crowd {
+            return Err(CliError::BadInput(format!(
+                "--robots goes with --family crowd, not {}",
+                family.name()
+            )));
+        }
+        if !(2..=10_000).contains(&n) {
+            return Err(CliError::BadInput(format!(
+                "--robots must be 2 to 10000, got {n}"
+            )));
+        }
+    }
     maps_dir::prepare(out, force).map_err(CliError::BadInput)?;
-    let files = crate::lab::families::write_maps(family, count, seed, out)
+    let files = crate::lab::families::write_maps(family, count, seed, robots, out)
         .map_err(|e| CliError::Failed(format!("cannot write maps into {}: {e}", out.display())))?;
     println!(
         "wrote {} {} maps (seed {seed}) into {}",

@@ -33,15 +33,23 @@ pub enum Family {
     Slalom,
     Clutter,
     Crowd,
+    /// `crowd` with 64 robots, in a world scaled to hold them.
+    #[value(name = "crowd-64")]
+    Crowd64,
+    /// `crowd` with 128 robots, in a world scaled to hold them.
+    #[value(name = "crowd-128")]
+    Crowd128,
 }
 
 impl Family {
-    pub const ALL: [Family; 5] = [
+    pub const ALL: [Family; 7] = [
         Family::Open,
         Family::Narrow,
         Family::Slalom,
         Family::Clutter,
         Family::Crowd,
+        Family::Crowd64,
+        Family::Crowd128,
     ];
 
     pub const fn name(self) -> &'static str {
@@ -51,6 +59,17 @@ impl Family {
             Family::Slalom => "slalom",
             Family::Clutter => "clutter",
             Family::Crowd => "crowd",
+            Family::Crowd64 => "crowd-64",
+            Family::Crowd128 => "crowd-128",
+        }
+    }
+
+    /// The robots of a fixed-size crowd family (`None`: the family draws its own count).
+    pub const fn crowd_robots(self) -> Option<usize> {
+        match self {
+            Family::Crowd64 => Some(64),
+            Family::Crowd128 => Some(128),
+            _ => None,
         }
     }
 
@@ -60,11 +79,12 @@ impl Family {
 
     /// Simulated seconds per map: long enough for the slowest successful variant, short
     /// enough that 50 crowd maps run in under a minute on 2 cores.
-    pub const fn duration(self) -> f64 {
+    pub fn duration(self) -> f64 {
         match self {
             Family::Open => 200.0,
             Family::Narrow | Family::Slalom | Family::Clutter => 150.0,
             Family::Crowd => 100.0,
+            Family::Crowd64 | Family::Crowd128 => crowd_duration(self.crowd_robots()),
         }
     }
 
@@ -75,7 +95,8 @@ impl Family {
             Family::Narrow => 0x6e61_7272_0000_0000,
             Family::Slalom => 0x736c_616c_0000_0000,
             Family::Clutter => 0x636c_7574_0000_0000,
-            Family::Crowd => 0x6372_6f77_0000_0000,
+            // The fixed-size crowds draw as `maps --family crowd --robots N` does.
+            Family::Crowd | Family::Crowd64 | Family::Crowd128 => 0x6372_6f77_0000_0000,
         }
     }
 }
@@ -87,6 +108,10 @@ pub struct FamilyMap {
     pub map: Map,
     /// One line, no quotes: the family and its drawn parameters.
     pub description: String,
+    /// Simulated seconds (the family's, or a crowd's scaled by its size).
+    pub duration: f64,
+    /// Side of the square world (100 but for crowds larger than the default).
+    pub world: f64,
 }
 
 /// The start-goal frame every family draws in: the way from `start` to `goal` through the
@@ -150,9 +175,22 @@ fn cup(c: Point2, open_to: f64, half_depth: f64, half_width: f64, wall: f64) -> 
 fn place_group(
     rng: &mut SplitMix64,
     obstacles: &ObstacleMap,
+    disc: (Point2, f64),
+    count: usize,
+    spacing: (f64, f64),
+    robots: &mut Vec<Point2>,
+) -> bool {
+    place_group_in(rng, obstacles, disc, count, spacing, 100.0, robots)
+}
+
+/// [`place_group`] in a square world of side `world` (robots kept 2 from its edges).
+fn place_group_in(
+    rng: &mut SplitMix64,
+    obstacles: &ObstacleMap,
     (centre, radius): (Point2, f64),
     count: usize,
     (spacing, clearance): (f64, f64),
+    world: f64,
     robots: &mut Vec<Point2>,
 ) -> bool {
     let target = robots.len() + count;
@@ -164,7 +202,8 @@ fn place_group(
         }
         let (r, a) = (radius * rng.next_f64().sqrt(), rng.uniform(0.0, TAU));
         let p = round_pt(Point2::new(centre.x + r * a.cos(), centre.y + r * a.sin()));
-        let inside = (2.0..=98.0).contains(&p.x) && (2.0..=98.0).contains(&p.y);
+        let edge = 2.0..=world - 2.0;
+        let inside = edge.contains(&p.x) && edge.contains(&p.y);
         if inside
             && obstacles.signed_distance(p) > clearance
             && robots.iter().all(|q| q.distance(p) >= spacing)
@@ -356,11 +395,36 @@ fn clutter(rng: &mut SplitMix64, name: String) -> Option<(Map, String)> {
     Some((map(name, robots, way.goal, specs), description))
 }
 
+/// How much a crowd of `robots` scales the crowd map: `sqrt(robots / 33)` (33 robots, the
+/// middle of 30-36, at scale 1), never below 1, to 0.01.
+pub fn crowd_scale(robots: Option<usize>) -> f64 {
+    robots.map_or(1.0, |n| {
+        ((n as f64 / 33.0).sqrt().max(1.0) * 100.0).round() / 100.0
+    })
+}
+
+/// A crowd's simulated seconds: `crowd`'s 100 s times the scale, because the groups start
+/// `37 k` from the goal and must cover `k` times the default way in.
+pub fn crowd_duration(robots: Option<usize>) -> f64 {
+    (100.0 * crowd_scale(robots)).round()
+}
+
 /// `crowd`: 30 to 36 robots in two to four groups on different sides of a goal at the
 /// centre, with one or two obstacles on the groups' ways in.
-fn crowd(rng: &mut SplitMix64, name: String) -> Option<(Map, String)> {
-    let goal = Point2::new(50.0, 50.0);
-    let robots_n = 30 + (rng.next_u64() % 7) as usize;
+///
+/// With `robots = Some(n)` the crowd has `n` robots and the whole map (world, ring of
+/// groups, obstacles' ring) is scaled by [`crowd_scale`], so the groups keep the density of
+/// the 30-36 robot crowds and travel that much farther.
+fn crowd(
+    rng: &mut SplitMix64,
+    (family, name): (Family, String),
+    robots: Option<usize>,
+) -> Option<(Map, String)> {
+    let k = crowd_scale(robots);
+    let half = 50.0 * k;
+    let goal = Point2::new(half, half);
+    let drawn = 30 + (rng.next_u64() % 7) as usize;
+    let robots_n = robots.unwrap_or(drawn);
     let sides = 2 + (rng.next_u64() % 3) as usize;
     let base = rng.uniform(0.0, TAU);
     let dirs: Vec<f64> = (0..sides)
@@ -370,7 +434,7 @@ fn crowd(rng: &mut SplitMix64, name: String) -> Option<(Map, String)> {
     let clear = [(goal, reach(robots_n) + 1.0)];
     let specs = scatter(rng, obstacles_n, 3.0 * D, &clear, |rng| {
         let dir = dirs[(rng.next_u64() % sides as u64) as usize];
-        let r = rng.uniform(20.0, 24.0);
+        let r = rng.uniform(20.0, 24.0) * k;
         let lateral = rng.uniform(-4.0, 4.0);
         let c = round_pt(Point2::new(
             goal.x + r * dir.cos() - lateral * dir.sin(),
@@ -383,22 +447,46 @@ fn crowd(rng: &mut SplitMix64, name: String) -> Option<(Map, String)> {
     let mut robots = Vec::new();
     for (j, &dir) in dirs.iter().enumerate() {
         let n = robots_n / sides + usize::from(j < robots_n % sides);
-        let c = Point2::new(goal.x + 37.0 * dir.cos(), goal.y + 37.0 * dir.sin());
+        let ring = 37.0 * k;
+        let c = Point2::new(goal.x + ring * dir.cos(), goal.y + ring * dir.sin());
         let disc = (c, 2.6 * (n as f64).sqrt());
-        if !place_group(rng, &obstacle_map, disc, n, (1.5 * D, 2.0 * D), &mut robots) {
+        let world = 2.0 * half;
+        if !place_group_in(
+            rng,
+            &obstacle_map,
+            disc,
+            n,
+            (1.5 * D, 2.0 * D),
+            world,
+            &mut robots,
+        ) {
             return None;
         }
     }
-    let description = format!(
-        "family crowd: {robots_n} robots from {sides} sides around {obstacles_n} obstacle(s) \
+    let mut description = format!(
+        "family {}: {robots_n} robots from {sides} sides around {obstacles_n} obstacle(s) \
          ({}), goal at the centre",
+        family.name(),
         specs.iter().map(kind_word).collect::<Vec<_>>().join(", ")
     );
+    if k != 1.0 {
+        description += &format!(
+            ", map scaled by {k} (world {} x {})",
+            2.0 * half,
+            2.0 * half
+        );
+    }
     Some((map(name, robots, goal, specs), description))
 }
 
 /// Draws map `index` of `family` for `seed`.
 pub fn generate(family: Family, seed: u64, index: u64) -> FamilyMap {
+    generate_with(family, seed, index, None)
+}
+
+/// [`generate`], with `robots` replacing a crowd family's robot count (`maps --robots`;
+/// ignored by the other families, which the command line refuses).
+pub fn generate_with(family: Family, seed: u64, index: u64, robots: Option<usize>) -> FamilyMap {
     if family == Family::Open {
         let map = maps::generate(seed, index);
         let description = format!(
@@ -409,8 +497,16 @@ pub fn generate(family: Family, seed: u64, index: u64) -> FamilyMap {
             family,
             map,
             description,
+            duration: family.duration(),
+            world: 100.0,
         };
     }
+    let is_crowd = matches!(family, Family::Crowd | Family::Crowd64 | Family::Crowd128);
+    let robots = robots.filter(|_| is_crowd).or(family.crowd_robots());
+    let (duration, world) = match robots {
+        Some(_) => (crowd_duration(robots), 100.0 * crowd_scale(robots)),
+        None => (family.duration(), 100.0),
+    };
     let mut rng = SplitMix64::stream(seed, family.stream_tag() ^ index);
     let name = format!("{}-{index:03}", family.name());
     loop {
@@ -418,7 +514,9 @@ pub fn generate(family: Family, seed: u64, index: u64) -> FamilyMap {
             Family::Narrow => narrow(&mut rng, name.clone()),
             Family::Slalom => slalom(&mut rng, name.clone()),
             Family::Clutter => clutter(&mut rng, name.clone()),
-            Family::Crowd => crowd(&mut rng, name.clone()),
+            Family::Crowd | Family::Crowd64 | Family::Crowd128 => {
+                crowd(&mut rng, (family, name.clone()), robots)
+            }
             Family::Open => unreachable!("handled above"),
         };
         if let Some((map, description)) = drawn {
@@ -426,6 +524,8 @@ pub fn generate(family: Family, seed: u64, index: u64) -> FamilyMap {
                 family,
                 map,
                 description,
+                duration,
+                world,
             };
         }
     }
@@ -443,7 +543,9 @@ pub fn to_toml(m: &FamilyMap, seed: u64) -> String {
             if line.starts_with("description = ") {
                 format!("description = \"{}\"", m.description)
             } else if line.starts_with("duration = ") {
-                format!("duration = {:?}", m.family.duration())
+                format!("duration = {:?}", m.duration)
+            } else if line.starts_with("bounds = ") && m.world != 100.0 {
+                format!("bounds = [[0.0, 0.0], [{:?}, {:?}]]", m.world, m.world)
             } else {
                 line.to_string()
             }
@@ -459,6 +561,7 @@ pub fn write_maps(
     family: Family,
     count: u64,
     seed: u64,
+    robots: Option<usize>,
     dir: &Path,
 ) -> std::io::Result<Vec<PathBuf>> {
     if family == Family::Open {
@@ -467,7 +570,7 @@ pub fn write_maps(
     std::fs::create_dir_all(dir)?;
     (0..count)
         .map(|i| {
-            let m = generate(family, seed, i);
+            let m = generate_with(family, seed, i, robots);
             let path = dir.join(format!("{}.toml", m.map.name));
             std::fs::write(&path, to_toml(&m, seed))?;
             Ok(path)

@@ -68,6 +68,22 @@ pub struct FamilyRun {
     /// Mean over robots of path length / straight start-goal distance.
     pub path_efficiency: Option<f64>,
     pub chatter: Option<f64>,
+    /// Closest robot centres and robot centre to obstacle over the run (`None`: never
+    /// measured, as for one robot or no obstacle).
+    pub min_robot_distance: Option<f64>,
+    pub min_obstacle_distance: Option<f64>,
+    /// Robot-ticks in contact over all robot-ticks: `(2 pair-ticks + obstacle ticks) /
+    /// (robots ticks)`, a robot counted once per contact it is in.
+    pub contact_share: f64,
+    /// The run's simulated seconds.
+    pub duration: f64,
+}
+
+/// Share of robot-ticks in contact (see [`FamilyRun::contact_share`]).
+fn contact_share(s: &RunSummary) -> f64 {
+    let c = &s.contacts;
+    let robot_ticks = (s.robots as u64 * s.ticks).max(1);
+    (2 * c.robot_robot_ticks + c.robot_obstacle_ticks) as f64 / robot_ticks as f64
 }
 
 /// What to run.
@@ -144,6 +160,10 @@ pub fn run_family(
                 time_to_settle: judge.time_to_settle(&s),
                 path_efficiency: path_efficiency(&s),
                 chatter: judge.chatter(&s),
+                min_robot_distance: s.min_robot_distance,
+                min_obstacle_distance: s.min_obstacle_distance,
+                contact_share: contact_share(&s),
+                duration: sc.duration,
             }
         },
     );
@@ -168,6 +188,29 @@ pub struct Row {
     /// Median over the runs with every robot in and no contact.
     pub median_path_efficiency: Option<f64>,
     pub median_chatter: Option<f64>,
+    /// Closest robot-robot centre distance of a run: median and worst (least) over the maps.
+    pub closest_robot: Spread,
+    /// Closest robot centre to obstacle distance of a run: median and worst over the maps.
+    pub closest_obstacle: Spread,
+    /// Robot-ticks in contact over all robot-ticks of the variant's runs.
+    pub contact_share: f64,
+}
+
+/// Median and worst (least) of a per-run distance over the maps that measured it.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Spread {
+    pub median: Option<f64>,
+    pub worst: Option<f64>,
+}
+
+impl Spread {
+    fn of(values: Vec<f64>) -> Self {
+        let worst = values.iter().copied().reduce(f64::min);
+        Self {
+            median: median(values),
+            worst,
+        }
+    }
 }
 
 /// A titled table: one family, or all of them.
@@ -175,6 +218,8 @@ pub struct Row {
 pub struct Table {
     pub title: String,
     pub wall_s: f64,
+    /// The simulated seconds of its runs (one value per family; several for "all").
+    pub durations: Vec<f64>,
     pub rows: Vec<Row>,
 }
 
@@ -229,14 +274,40 @@ pub fn table(title: &str, wall_s: f64, runs: &[FamilyRun], variants: &[Variant])
                     arrived.iter().filter_map(|r| r.path_efficiency).collect(),
                 ),
                 median_chatter: median(mine.iter().filter_map(|r| r.chatter).collect()),
+                closest_robot: Spread::of(
+                    mine.iter().filter_map(|r| r.min_robot_distance).collect(),
+                ),
+                closest_obstacle: Spread::of(
+                    mine.iter()
+                        .filter_map(|r| r.min_obstacle_distance)
+                        .collect(),
+                ),
+                contact_share: share(&mine),
             }
         })
         .collect();
+    let mut durations: Vec<f64> = runs.iter().map(|r| r.duration).collect();
+    durations.sort_by(f64::total_cmp);
+    durations.dedup();
     Table {
         title: title.to_string(),
         wall_s,
+        durations,
         rows,
     }
+}
+
+/// Robot-ticks in contact over robot-ticks, over `runs` (weighted by their robot-ticks).
+fn share(runs: &[&FamilyRun]) -> f64 {
+    let weight = |r: &FamilyRun| r.robots as f64 * r.duration;
+    let total: f64 = runs.iter().map(|r| weight(r)).sum();
+    if total <= 0.0 {
+        return 0.0;
+    }
+    runs.iter()
+        .map(|r| r.contact_share * weight(r))
+        .sum::<f64>()
+        / total
 }
 
 fn opt(v: Option<f64>, unit: &str) -> String {
@@ -247,22 +318,29 @@ fn opt(v: Option<f64>, unit: &str) -> String {
 pub fn markdown(t: &Table) -> String {
     let mut s = String::new();
     let classes: Vec<&str> = FailureClass::ALL[1..].iter().map(|c| c.name()).collect();
-    let _ = writeln!(s, "### {} ({:.1} s wall)\n", t.title, t.wall_s);
+    let durations: Vec<String> = t.durations.iter().map(|d| format!("{d}")).collect();
     let _ = writeln!(
         s,
-        "| variant | success | all in, no contact | {} | contacts | median time to consensus (common maps) | median time to settle (common maps) | path efficiency | chatter |",
+        "### {} ({} s simulated per map, {:.1} s wall)\n",
+        t.title,
+        durations.join("/"),
+        t.wall_s
+    );
+    let _ = writeln!(
+        s,
+        "| variant | success | all in, no contact | {} | contacts | median time to consensus (common maps) | median time to settle (common maps) | path efficiency | chatter | closest robots, median / worst | closest obstacle, median / worst | robot-ticks in contact |",
         classes.join(" | ")
     );
     let _ = writeln!(
         s,
-        "|---|---|---|{}---|---|---|---|---|",
+        "|---|---|---|{}---|---|---|---|---|---|---|---|",
         "---|".repeat(classes.len())
     );
     for r in &t.rows {
         let fails: Vec<String> = r.classes[1..].iter().map(|(_, n)| n.to_string()).collect();
         let _ = writeln!(
             s,
-            "| {} | {}/{} ({:.0}%) | {} | {} | {} | {} ({}) | {} | {} | {} |",
+            "| {} | {}/{} ({:.0}%) | {} | {} | {} | {} ({}) | {} | {} | {} | {} | {} | {:.2e} |",
             r.variant,
             r.classes[0].1,
             r.maps,
@@ -275,9 +353,16 @@ pub fn markdown(t: &Table) -> String {
             opt(r.median_time_to_settle, " s"),
             opt(r.median_path_efficiency, ""),
             opt(r.median_chatter, ""),
+            spread(r.closest_robot),
+            spread(r.closest_obstacle),
+            r.contact_share,
         );
     }
     s
+}
+
+fn spread(s: Spread) -> String {
+    format!("{} / {}", opt(s.median, ""), opt(s.worst, ""))
 }
 
 /// Runs every family, then writes `families.md`, `.csv`, `.json` and `.svg` into `out`.
@@ -299,13 +384,13 @@ pub fn run_all(req: &FamilyRequest, judge: &dyn Judge, out: &Path) -> Result<Vec
 
 fn csv(runs: &[FamilyRun]) -> String {
     let mut s = String::from(
-        "family,map,variant,class,reached,robots,contacts,time_to_consensus,time_to_settle,path_efficiency,chatter\n",
+        "family,map,variant,class,reached,robots,contacts,time_to_consensus,time_to_settle,path_efficiency,chatter,min_robot_distance,min_obstacle_distance,contact_share,duration\n",
     );
     let o = |v: Option<f64>| v.map_or(String::new(), |t| t.to_string());
     for r in runs {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.family,
             r.map,
             r.variant,
@@ -316,7 +401,11 @@ fn csv(runs: &[FamilyRun]) -> String {
             o(r.time_to_consensus),
             o(r.time_to_settle),
             o(r.path_efficiency),
-            o(r.chatter)
+            o(r.chatter),
+            o(r.min_robot_distance),
+            o(r.min_obstacle_distance),
+            r.contact_share,
+            r.duration
         );
     }
     s

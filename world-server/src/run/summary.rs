@@ -150,6 +150,9 @@ pub struct RunSummary {
     /// are in the scenario).
     pub faults: crate::sim::faults::FaultSpec,
     pub dropped_commands: u64,
+    /// Robot-ticks in mode `barrier-stop`: a barrier-certificate QP (`cbf`, robust-nsb's
+    /// safety filter) had no solution and the robot held still.
+    pub barrier_stops: u64,
     /// The recording (`null` with `--no-record`): file, frames, frames dropped, messages, bytes.
     pub recorder: Option<recorder::RecorderReport>,
     /// The live view (`null` without `--live`): address, clients, frames sent and dropped.
@@ -245,6 +248,11 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         rt_scheduling: None,
         faults: sc.fault_defaults,
         dropped_commands: sim.dropped().iter().sum(),
+        barrier_stops: m
+            .mode_ticks
+            .iter()
+            .map(|c| c.get(shared_types::Mode::BarrierStop))
+            .sum(),
         run_id: plan.run_id().map(ToString::to_string),
         interrupted,
         settling: SettlingReport::default(),

@@ -65,6 +65,14 @@ fault_fields::with_fault_fields! {
         /// Follow-wall direction rule of modified-nsb, replacing `[controller].circulation`.
         #[arg(long, value_parser = circulation())]
         pub circulation: Option<Circulation>,
+        /// Barrier gain gamma (1/s) of cbf and of robust-nsb's safety filter, replacing
+        /// `[controller].gamma`.
+        #[arg(long, allow_negative_numbers = true)]
+        pub gamma: Option<f64>,
+        /// Barrier distance D of cbf and of robust-nsb's safety filter, replacing
+        /// `[controller].barrier_distance` (default: the safe distance d).
+        #[arg(long, allow_negative_numbers = true)]
+        pub barrier_distance: Option<f64>,
         /// Simulated seconds, replacing `[world].duration`.
         #[arg(long, allow_negative_numbers = true)]
         pub duration: Option<f64>,

@@ -82,6 +82,10 @@ pub struct RawController {
     pub k_fw: f64,
     #[serde(default = "default_circulation")]
     pub circulation: String,
+    /// Barrier gain (`cbf`, the safety filter of `robust-nsb`); default `DEFAULT_GAMMA`.
+    pub gamma: Option<f64>,
+    /// Barrier distance `D`; default `robots.safe_distance`.
+    pub barrier_distance: Option<f64>,
 }
 
 /// The shape of an `[[obstacles]]` entry.

@@ -9,7 +9,7 @@ use super::{MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, placement
 use crate::sim::faults::FaultSpec;
 use crate::sim::geometry::{ObstacleMap, ObstacleSpec};
 use crate::sim::settling::packing_reach_radius;
-use shared_types::{Circulation, ControllerKind, ControllerParams, Point2};
+use shared_types::{Circulation, ControllerKind, ControllerParams, DEFAULT_GAMMA, Point2};
 
 type R<T> = Result<T, ScenarioError>;
 
@@ -108,7 +108,7 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
         None => packing_reach_radius(positions.len(), robot.safe_distance),
     };
 
-    let controller = controller(&c, &raw.controller, &robot)?;
+    let controller = controller(&c, &raw.controller, &robot, dt)?;
     let (fault_defaults, faults) = faults(
         &c,
         raw.faults.as_ref(),
@@ -145,6 +145,14 @@ fn apply_overrides(raw: &mut RawScenario, ov: &Overrides) -> Vec<(&'static str, 
     if let Some(c) = ov.circulation {
         raw.controller.circulation = c.name().to_string();
         overridden.push(("controller.circulation", "--circulation"));
+    }
+    if let Some(g) = ov.gamma {
+        raw.controller.gamma = Some(g);
+        overridden.push(("controller.gamma", "--gamma"));
+    }
+    if let Some(b) = ov.barrier_distance {
+        raw.controller.barrier_distance = Some(b);
+        overridden.push(("controller.barrier_distance", "--barrier-distance"));
     }
     if let Some(d) = ov.duration {
         raw.world.duration = d;
@@ -375,7 +383,12 @@ fn check_positions(
     Ok(())
 }
 
-fn controller(c: &Checker<'_, '_>, raw: &RawController, robot: &RobotSpec) -> R<ControllerParams> {
+fn controller(
+    c: &Checker<'_, '_>,
+    raw: &RawController,
+    robot: &RobotSpec,
+    dt: f64,
+) -> R<ControllerParams> {
     let kind = ControllerKind::from_name(&raw.kind).ok_or_else(|| {
         c.err(
             "controller.kind",
@@ -404,7 +417,43 @@ fn controller(c: &Checker<'_, '_>, raw: &RawController, robot: &RobotSpec) -> R<
         k_fw: c.positive("controller.k_fw", raw.k_fw)?,
         safe_distance: robot.safe_distance,
         max_speed: robot.max_speed,
+        gamma: gamma(c, raw.gamma, dt)?,
+        barrier_distance: barrier_distance(c, raw.barrier_distance, robot)?,
     })
+}
+
+/// `gamma > 0`, and `gamma dt <= 1`: past that the discrete-time step can overshoot the
+/// barrier (`h` after a step is at least `(1 - gamma dt) h`, docs/controllers.md).
+fn gamma(c: &Checker<'_, '_>, v: Option<f64>, dt: f64) -> R<f64> {
+    let g = c.positive("controller.gamma", v.unwrap_or(DEFAULT_GAMMA))?;
+    if g * dt > 1.0 {
+        return Err(c.err(
+            "controller.gamma",
+            format!(
+                "gamma * dt must be at most 1 for the barrier to hold between ticks; got {g} * {dt} = {}",
+                g * dt
+            ),
+        ));
+    }
+    Ok(g)
+}
+
+/// `0 < D < sensing_range`: a robot must sense what its barrier keeps it away from.
+fn barrier_distance(c: &Checker<'_, '_>, v: Option<f64>, robot: &RobotSpec) -> R<f64> {
+    let d = c.positive(
+        "controller.barrier_distance",
+        v.unwrap_or(robot.safe_distance),
+    )?;
+    if d >= robot.sensing_range {
+        return Err(c.err(
+            "controller.barrier_distance",
+            format!(
+                "must be less than robots.sensing_range ({}), got {d}",
+                robot.sensing_range
+            ),
+        ));
+    }
+    Ok(d)
 }
 
 fn fault_fields(
