@@ -12,20 +12,27 @@
 //!       |u| <= max_speed                                                  (a second-order cone)
 //! ```
 //!
-//! Robots split each pair's constraint in half (the paper's decentralised form, Eq. 13 with
-//! its `alpha_i = alpha_j = 1/2`); the obstacle does not move, so the robot takes all of it.
-//! The QP is solved with `clarabel` (interior point), the speed bound as an exact
-//! second-order cone. An infeasible QP, or any solver failure, gives zero velocity and
-//! [`Mode::BarrierStop`], which the world counts per robot in the summary's `mode_ticks`.
+//! Robots split each pair's constraint in half (their decentralised form, each robot taking
+//! half the responsibility); the obstacle does not move, so the robot takes all of it. The
+//! speed bound is the exact disc, not a polygon. The QP is solved exactly by enumerating its
+//! active sets ([`exact`]: two dimensions, at most nine half-planes and a disc), which is
+//! tested against `clarabel` (interior point, speed bound as a second-order cone) on 5,000
+//! random instances; `clarabel` was about 100 times slower, too slow for 10,000 robots. An
+//! infeasible QP gives zero velocity and [`Mode::BarrierStop`], which the world counts per
+//! robot in the summary's `mode_ticks` and in total in `barrier_stops`.
 
 use crate::controller::Perception;
 use crate::tasks::AvoidTask;
 use crate::vector::{V2, saturate};
+#[cfg(test)]
 use clarabel::algebra::CscMatrix;
+#[cfg(test)]
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use shared_types::{ControllerParams, MAX_NEIGHBOURS, Mode};
+
+mod exact;
 
 /// At most one constraint per sensed robot and one for the obstacle point.
 pub const MAX_BARRIERS: usize = MAX_NEIGHBOURS + 1;
@@ -168,12 +175,27 @@ pub fn filter(u0: V2, barriers: &Barriers, max_speed: f64) -> Filtered {
     if barriers.iter().all(|b| b.holds(u0)) {
         return Filtered::Unchanged(u0);
     }
+    match exact::solve(u0, barriers, max_speed) {
+        Some(u) => Filtered::Solved(saturate(u, max_speed)),
+        None => Filtered::Infeasible,
+    }
+}
+
+/// The same QP solved by `clarabel`: the reference the exact solver is tested against (it
+/// was `filter`'s solver first; the exact one is about 100 times faster per solve).
+#[cfg(test)]
+pub fn filter_clarabel(u0: V2, barriers: &Barriers, max_speed: f64) -> Filtered {
+    let u0 = saturate(u0, max_speed);
+    if barriers.iter().all(|b| b.holds(u0)) {
+        return Filtered::Unchanged(u0);
+    }
     match solve(u0, barriers, max_speed) {
         Some(u) => Filtered::Solved(saturate(u, max_speed)),
         None => Filtered::Infeasible,
     }
 }
 
+#[cfg(test)]
 /// The QP in clarabel's form: `min 1/2 u^T P u + q^T u` s.t. `A u + s = b`, `s` in
 /// `R+^m x SOC(3)`, with `P = I`, `q = -u0` (the same minimiser as `|u - u0|^2`), the
 /// barrier rows `a_k^T u + s_k = b_k`, and the cone rows `s = (max_speed, u_x, u_y)`.
@@ -262,6 +284,16 @@ mod tests {
         Barrier::new(delta, 0.5, 2.0, 2.0, Source::Robot)
     }
 
+    /// The exact solver's answer, checked against clarabel's on the same hand-solved case.
+    fn both(u0: V2, b: &Barriers, vmax: f64) -> Filtered {
+        let (x, y) = (filter(u0, b, vmax), filter_clarabel(u0, b, vmax));
+        match (x, y) {
+            (Filtered::Solved(p), Filtered::Solved(q)) => assert!(close(p, q), "{p:?} {q:?}"),
+            _ => assert_eq!(x, y),
+        }
+        x
+    }
+
     fn close(a: V2, b: V2) -> bool {
         (a - b).norm() < 1e-6
     }
@@ -271,7 +303,7 @@ mod tests {
         // A robot 3 to the left (x - x_j = (3, 0)): h = 5, so a^T u = -6 u_x <= 5.
         let b = barriers(&[robot_at(V2::new(3.0, 0.0))]);
         let u0 = V2::new(0.5, 1.0);
-        assert_eq!(filter(u0, &b, 3.0), Filtered::Unchanged(u0));
+        assert_eq!(both(u0, &b, 3.0), Filtered::Unchanged(u0));
     }
 
     #[test]
@@ -279,7 +311,7 @@ mod tests {
         // Robot j 3 to the right: x - x_j = (-3, 0), h = 5, constraint 6 u_x <= 0.5 * 2 * 5
         // = 5, u_x <= 5/6. Nominal (2, 1) projects onto u_x = 5/6, u_y = 1.
         let b = barriers(&[robot_at(V2::new(-3.0, 0.0))]);
-        let u = filter(V2::new(2.0, 1.0), &b, 3.0);
+        let u = both(V2::new(2.0, 1.0), &b, 3.0);
         let Filtered::Solved(u) = u else {
             panic!("expected a solve, got {u:?}")
         };
@@ -291,7 +323,7 @@ mod tests {
         // Robots to the right (-3, 0) and above (0, -3): u_x <= 5/6 and u_y <= 5/6. Nominal
         // (2, 2) lies beyond both: the minimiser is their corner.
         let b = barriers(&[robot_at(V2::new(-3.0, 0.0)), robot_at(V2::new(0.0, -3.0))]);
-        let Filtered::Solved(u) = filter(V2::new(2.0, 2.0), &b, 3.0) else {
+        let Filtered::Solved(u) = both(V2::new(2.0, 2.0), &b, 3.0) else {
             panic!("expected a solve")
         };
         assert!(close(u, V2::new(5.0 / 6.0, 5.0 / 6.0)), "{u:?}");
@@ -306,7 +338,7 @@ mod tests {
         // the cone (|u| = 2.30 < 3).
         let o = Barrier::new(V2::new(-2.5, 0.0), 1.0, 2.0, 2.0, Source::Obstacle);
         let b = barriers(&[o]);
-        let Filtered::Solved(u) = filter(V2::new(3.0, 3.0), &b, 3.0) else {
+        let Filtered::Solved(u) = both(V2::new(3.0, 3.0), &b, 3.0) else {
             panic!("expected a solve")
         };
         let s = 3.0 / 2f64.sqrt();
@@ -324,7 +356,7 @@ mod tests {
             b: -15.0,
             source: Source::Robot,
         }]);
-        let Filtered::Solved(u) = filter(V2::new(0.0, 3.0), &b, 3.0) else {
+        let Filtered::Solved(u) = both(V2::new(0.0, 3.0), &b, 3.0) else {
             panic!("expected a solve")
         };
         assert!(close(u, V2::new(2.5, (9.0f64 - 6.25).sqrt())), "{u:?}");
@@ -345,7 +377,7 @@ mod tests {
                 source: Source::Robot,
             },
         ]);
-        let f = filter(V2::new(1.0, 0.0), &b, 3.0);
+        let f = both(V2::new(1.0, 0.0), &b, 3.0);
         assert_eq!(f, Filtered::Infeasible);
         assert_eq!(f.velocity(), V2::zeros());
         // Also infeasible through the speed bound alone: u_x >= 4 with |u| <= 3.
@@ -354,7 +386,7 @@ mod tests {
             b: -4.0,
             source: Source::Obstacle,
         }]);
-        assert_eq!(filter(V2::new(1.0, 0.0), &b, 3.0), Filtered::Infeasible);
+        assert_eq!(both(V2::new(1.0, 0.0), &b, 3.0), Filtered::Infeasible);
     }
 
     #[test]
@@ -364,7 +396,7 @@ mod tests {
             b: 1.0,
             source: Source::Robot,
         }]);
-        assert_eq!(filter(V2::new(1.0, 0.0), &b, 3.0), Filtered::Infeasible);
+        assert_eq!(both(V2::new(1.0, 0.0), &b, 3.0), Filtered::Infeasible);
     }
 
     #[test]
