@@ -106,6 +106,8 @@ impl RawController {
             lambda_ob: default_lambda_ob(),
             k_fw: default_k_fw(),
             circulation: default_circulation(),
+            gamma: None,
+            barrier_distance: None,
         }
     }
 }
@@ -216,6 +218,12 @@ fn write_controller(s: &mut String, c: &RawController) {
         }
     }
     let _ = writeln!(s, "circulation = {}", quoted(&c.circulation));
+    if let Some(g) = c.gamma {
+        let _ = writeln!(s, "gamma = {g:?}");
+    }
+    if let Some(d) = c.barrier_distance {
+        let _ = writeln!(s, "barrier_distance = {d:?}");
+    }
 }
 
 fn write_obstacle(s: &mut String, o: &RawObstacle) {
