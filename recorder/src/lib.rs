@@ -5,7 +5,8 @@
 //! [`scene`] and [`json`] build the messages, [`recording`] writes them to a file,
 //! [`writer`] keeps the file readable whatever happens, [`live`] feeds a recording from a
 //! running world server over iceoryx2, [`ws`] serves a run live to Foxglove over WebSocket,
-//! [`salvage`] and [`plot`] work on finished files.
+//! [`salvage`] and [`plot`] work on finished files, which [`read`] and [`unpack`] read without
+//! trusting them.
 
 pub mod check;
 pub mod describe;
@@ -22,6 +23,7 @@ pub mod scene;
 pub mod stream;
 pub mod topics;
 pub mod triangulate;
+pub mod unpack;
 pub mod writer;
 pub mod ws;
 pub mod ws_shim;

@@ -3,12 +3,9 @@
 //! error that names the file and what is wrong. A walk never loops on a bad record: it ends at
 //! the first one, so a truncated, corrupt or foreign file costs one pass over its bytes.
 
-use mcap::read::{ChunkReader, parse_record};
+use mcap::read::parse_record;
 use mcap::records::Record;
 use std::path::{Path, PathBuf};
-
-/// Opcode and length prefix of every MCAP record.
-const RECORD_HEADER: usize = 9;
 
 /// What is wrong with a file a reader was given. Every variant is bad input (exit 2).
 #[derive(Debug, thiserror::Error)]
@@ -50,16 +47,21 @@ pub struct McapFile {
 }
 
 impl McapFile {
-    /// Reads `path`; refuses an empty file or one that does not start with the MCAP magic.
+    /// Reads `path`; refuses what is not a regular file (a device or a pipe could be read
+    /// without end), an empty file, or one that does not start with the MCAP magic.
     pub fn open(path: &Path) -> Result<Self, ReadError> {
-        let data = std::fs::read(path).map_err(|source| ReadError::Io {
+        let io = |source| ReadError::Io {
             path: path.to_path_buf(),
             source,
-        })?;
+        };
         let not = |why: &str| ReadError::NotMcap {
             path: path.to_path_buf(),
             why: why.into(),
         };
+        if !std::fs::metadata(path).map_err(io)?.is_file() {
+            return Err(not("it is not a regular file"));
+        }
+        let data = std::fs::read(path).map_err(io)?;
         if data.is_empty() {
             return Err(not("the file is empty"));
         }
@@ -91,15 +93,12 @@ impl McapFile {
                     header,
                     data: packed,
                 } => {
-                    let chunk = match ChunkReader::new(header, &packed) {
-                        Ok(c) => c,
-                        Err(e) => return corrupt(at, e),
-                    };
-                    for inner in chunk {
-                        match inner {
-                            Ok(r) => f(at, r),
-                            Err(e) => return corrupt(at, e),
-                        }
+                    let (records, problem) = crate::unpack::chunk_records(&header, &packed);
+                    for r in records {
+                        f(at, r);
+                    }
+                    if let Some(what) = problem {
+                        return Ending::Corrupt { at, what };
                     }
                 }
                 Record::Footer(_) => {
@@ -143,11 +142,7 @@ impl McapFile {
 /// The record starting at `pos`: opcode, body and where the next one starts; `None` when
 /// the file ends before the record does.
 fn frame(data: &[u8], pos: usize) -> Option<(u8, &[u8], usize)> {
-    let head = data.get(pos..pos.checked_add(RECORD_HEADER)?)?;
-    let len = u64::from_le_bytes(head[1..].try_into().ok()?);
-    let start = pos + RECORD_HEADER;
-    let end = start.checked_add(usize::try_from(len).ok()?)?;
-    Some((head[0], data.get(start..end)?, end))
+    crate::unpack::inner_frame(data, pos)
 }
 
 fn corrupt(at: u64, e: mcap::McapError) -> Ending {
