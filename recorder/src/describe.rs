@@ -55,7 +55,12 @@ fn sim(t: u64) -> f64 {
 /// Reads `path` whole and describes it; a cut-off or broken file is described up to where
 /// it stops, and that is its problem.
 pub fn describe(path: &Path) -> Result<Description, ReadError> {
-    let file = McapFile::open(path)?;
+    Ok(describe_file(&McapFile::open(path)?))
+}
+
+/// [`describe`] of a file already read (the fuzz harness feeds it bytes).
+pub fn describe_file(file: &McapFile) -> Description {
+    let path = file.path.as_path();
     let mut tally = Tally::default();
     let ending = file.walk(|at, r| tally.take(at, r));
     let mut problems = Vec::new();
@@ -82,7 +87,7 @@ pub fn describe(path: &Path) -> Result<Description, ReadError> {
     if let Some(e) = file.ending_error(&ending) {
         problems.push(e.to_string());
     } else {
-        match check::chunk_indexes(&file) {
+        match check::chunk_indexes(file) {
             Ok(c) => {
                 let _ = writeln!(text, "chunks    {c}");
                 problems.extend(c.problems());
@@ -90,5 +95,5 @@ pub fn describe(path: &Path) -> Result<Description, ReadError> {
             Err(e) => problems.push(e.to_string()),
         }
     }
-    Ok(Description { text, problems })
+    Description { text, problems }
 }

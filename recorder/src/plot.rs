@@ -59,13 +59,19 @@ pub struct Tracks {
 /// Reads the world attachment and every robot's path; a cut-off file gives what it holds,
 /// with `damage` saying where it stops.
 pub fn read_tracks(path: &Path) -> Result<Tracks, PlotError> {
-    let file = McapFile::open(path)?;
+    tracks_of(&McapFile::open(path)?)
+}
+
+/// [`read_tracks`] of a file already read (the fuzz harness feeds it bytes).
+pub fn tracks_of(file: &McapFile) -> Result<Tracks, PlotError> {
     let mut info: Option<WorldInfo> = None;
     let mut state_channels = std::collections::BTreeSet::new();
     let mut states: Vec<serde_json::Value> = Vec::new();
-    let ending = file.walk(|_, r| match r {
+    let mut info_at = 0;
+    let ending = file.walk(|at, r| match r {
         Record::Attachment { header, data, .. } if header.name == WORLD_ATTACHMENT => {
             info = serde_json::from_slice(&data).ok();
+            info_at = at;
         }
         Record::Channel(c) if c.topic == "/robots/state" => {
             state_channels.insert(c.id);
@@ -83,6 +89,14 @@ pub fn read_tracks(path: &Path) -> Result<Tracks, PlotError> {
             .unwrap_or_else(|| file.missing(WORLD_ATTACHMENT))
             .into());
     };
+    if let Err(what) = drawable(&info) {
+        return Err(ReadError::Corrupt {
+            path: file.path.clone(),
+            at: info_at,
+            what: format!("the {WORLD_ATTACHMENT} attachment {what}"),
+        }
+        .into());
+    }
     let mut paths = vec![Vec::new(); info.robots];
     let mut reached = vec![false; info.robots];
     let mut last_time = 0.0;
@@ -105,6 +119,38 @@ pub fn read_tracks(path: &Path) -> Result<Tracks, PlotError> {
         damage,
         last_time,
     })
+}
+
+/// The most robots a plot draws: far more than a run may have (100,000).
+const MAX_PLOT_ROBOTS: usize = 1 << 20;
+
+/// A world the plot can be sized from: a robot count that is not an allocation of
+/// exabytes, finite bounds with min below max, a finite rendezvous ring and obstacles.
+/// The attachment is JSON inside the file; a broken file may hold any numbers there.
+fn drawable(info: &WorldInfo) -> Result<(), String> {
+    if info.robots > MAX_PLOT_ROBOTS {
+        return Err(format!(
+            "says {} robots, more than a plot draws ({MAX_PLOT_ROBOTS})",
+            info.robots
+        ));
+    }
+    let [lo, hi] = info.bounds;
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !(finite(&[lo[0], lo[1], hi[0], hi[1]]) && lo[0] < hi[0] && lo[1] < hi[1]) {
+        return Err(format!(
+            "has bounds {lo:?} .. {hi:?}, not finite with min below max"
+        ));
+    }
+    let ring = [info.rendezvous[0], info.rendezvous[1], info.reach_radius];
+    let obstacles = info.obstacles.iter().all(|o| {
+        outline(o)
+            .iter()
+            .all(|&(x, y)| x.is_finite() && y.is_finite())
+    });
+    if !(finite(&ring) && obstacles) {
+        return Err("holds a rendezvous point, reach radius or obstacle that is not finite".into());
+    }
+    Ok(())
 }
 
 const PALETTE: [RGBColor; 10] = [
