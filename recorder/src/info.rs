@@ -58,11 +58,22 @@ pub struct RecorderReport {
     /// which `recorder salvage` turns into a complete one.
     #[serde(default)]
     pub died: bool,
+    /// The recorder was alive to the end but exited with this code instead of finishing
+    /// (it could not write the file, say; its error is on stderr): it did not die.
+    #[serde(default)]
+    pub failed_exit: Option<i32>,
 }
 
 impl RecorderReport {
     /// The end table's line for the recording.
     pub fn table_line(&self) -> String {
+        if let Some(code) = self.failed_exit {
+            return format!(
+                "RECORDER FAILED (exit {code}, its error is above): partial file {} ({:.1} MB)",
+                self.path,
+                self.bytes as f64 / 1e6
+            );
+        }
         if self.died {
             return format!(
                 "RECORDER DIED: partial file {} ({:.1} MB); recover it with `recorder salvage {} OUT.mcap`",

@@ -153,6 +153,7 @@ impl Recording {
             messages,
             bytes,
             died: false,
+            failed_exit: None,
         })
     }
 }

@@ -46,7 +46,7 @@ impl SalvageError {
             self,
             SalvageError::Input(_)
                 | SalvageError::Output {
-                    source: WriteError::Taken(_),
+                    source: WriteError::Taken(_) | WriteError::NotAFile { .. },
                     ..
                 }
         )
@@ -102,6 +102,7 @@ pub fn salvage(input: &Path, output: &Path, existing: Existing) -> Result<Salvag
         path: output.to_path_buf(),
         source,
     };
+    crate::writer::check_target(output).map_err(out_err)?;
     if existing == Existing::Refuse && output.exists() {
         return Err(out_err(WriteError::Taken(output.to_path_buf())));
     }

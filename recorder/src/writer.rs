@@ -29,6 +29,8 @@ pub enum WriteError {
     Mcap(#[from] mcap::McapError),
     #[error("{} already exists (pass --force to replace it, or choose another name)", .0.display())]
     Taken(PathBuf),
+    #[error("{}: {what}; a recording path must be a regular file or not exist yet", path.display())]
+    NotAFile { path: PathBuf, what: &'static str },
     #[error("{} appeared while recording (pass --force to replace it); the recording is kept as {}", target.display(), part.display())]
     Exists { target: PathBuf, part: PathBuf },
 }
@@ -82,9 +84,53 @@ fn split_number(target: &Path) -> (PathBuf, u32) {
     (target.with_file_name(name), k)
 }
 
+/// Refuses a recording path that is anything but a regular file or free: a device, a
+/// folder, a pipe or a link to nothing. `--force` once replaced a character device with the
+/// recording, and a folder or a dangling link was found only after the whole run.
+pub fn check_target(target: &Path) -> Result<(), WriteError> {
+    use std::os::unix::fs::FileTypeExt as _;
+    let refuse = |what| {
+        Err(WriteError::NotAFile {
+            path: target.to_path_buf(),
+            what,
+        })
+    };
+    let link = match std::fs::symlink_metadata(target) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(e.into()),
+    };
+    let meta = if link.file_type().is_symlink() {
+        match std::fs::metadata(target) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return refuse("a symbolic link to nothing (dangling)");
+            }
+            Err(e) => return Err(e.into()),
+        }
+    } else {
+        link
+    };
+    let t = meta.file_type();
+    if t.is_file() {
+        Ok(())
+    } else if t.is_dir() {
+        refuse("a folder")
+    } else if t.is_char_device() || t.is_block_device() {
+        refuse("a device")
+    } else if t.is_fifo() {
+        refuse("a named pipe")
+    } else if t.is_socket() {
+        refuse("a socket")
+    } else {
+        refuse("not a regular file")
+    }
+}
+
 /// Gives the complete file at `part` the name `target` (or a renumbered one) without ever
 /// replacing another file unless `existing` says so; returns the name it took.
 pub fn publish(part: &Path, target: &Path, existing: Existing) -> Result<PathBuf, WriteError> {
+    check_target(target)?;
     if existing == Existing::Replace {
         std::fs::rename(part, target)?;
         return Ok(target.to_path_buf());
@@ -134,6 +180,7 @@ impl McapSink {
         if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)?;
         }
+        check_target(target)?;
         if existing == Existing::Refuse && target.exists() {
             return Err(WriteError::Taken(target.to_path_buf()));
         }
@@ -293,6 +340,35 @@ mod tests {
         std::fs::write(&part, "third").unwrap();
         publish(&part, &target, Existing::Replace).unwrap();
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "third");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_recording_path_is_a_regular_file_or_free() {
+        let dir = std::env::temp_dir().join(format!("rdv-target-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("f.mcap");
+        std::fs::write(&file, "x").unwrap();
+        let dangling = dir.join("dangling.mcap");
+        std::os::unix::fs::symlink(dir.join("nothing"), &dangling).unwrap();
+        let to_file = dir.join("link.mcap");
+        std::os::unix::fs::symlink(&file, &to_file).unwrap();
+        assert!(check_target(&dir.join("free.mcap")).is_ok());
+        assert!(check_target(&file).is_ok());
+        assert!(check_target(&to_file).is_ok());
+        for (p, what) in [
+            (dir.as_path(), "a folder"),
+            (Path::new("/dev/null"), "a device"),
+            (dangling.as_path(), "dangling"),
+        ] {
+            let e = check_target(p).expect_err(what).to_string();
+            assert!(e.contains(what) && e.contains("regular file"), "{e}");
+        }
+        // Not even --force replaces a device.
+        let part = dir.join("p");
+        std::fs::write(&part, "rec").unwrap();
+        assert!(publish(&part, Path::new("/dev/null"), Existing::Replace).is_err());
+        assert!(part.exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
