@@ -91,3 +91,37 @@ impl RecorderReport {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recorder_that_failed_is_not_said_to_have_died() {
+        let failed = RecorderReport {
+            path: "r.mcap.7.part".into(),
+            failed_exit: Some(1),
+            ..RecorderReport::default()
+        };
+        let line = failed.table_line();
+        assert!(line.starts_with("RECORDER FAILED (exit 1"), "{line}");
+        assert!(!line.contains("DIED"), "{line}");
+        let died = RecorderReport {
+            died: true,
+            ..failed.clone()
+        };
+        assert!(
+            RecorderReport {
+                failed_exit: None,
+                ..died
+            }
+            .table_line()
+            .starts_with("RECORDER DIED")
+        );
+        // Reports written before the field existed still read.
+        let old: RecorderReport =
+            serde_json::from_str(r#"{"path":"a","frames":1,"dropped":0,"messages":2,"bytes":3}"#)
+                .unwrap();
+        assert_eq!(old.failed_exit, None);
+    }
+}
