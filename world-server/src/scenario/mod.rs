@@ -21,6 +21,10 @@ use std::path::{Path, PathBuf};
 /// The most robots one run may have.
 pub const MAX_ROBOTS: usize = 100_000;
 
+/// The largest scenario file read. The largest real one (100,000 listed positions) is about
+/// 3 MB; anything past this is refused before it is read whole.
+pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
+
 /// Robot body and sensing, shared by all robots of a scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotSpec {
@@ -95,12 +99,12 @@ fn circulation() -> impl clap::builder::TypedValueParser<Value = Circulation> {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        let text = read_bounded(path).map_err(|message| ScenarioError {
             file: path.to_path_buf(),
             line: None,
             column: None,
             field: String::new(),
-            message: format!("cannot read the scenario file: {e}"),
+            message,
         })?;
         Self::parse(&text, path, overrides)
     }
@@ -165,6 +169,67 @@ impl Scenario {
                 params: self.controller,
             })
             .collect()
+    }
+}
+
+/// The text of a scenario file: a regular file (not a device, a pipe or a folder, which
+/// could be read without end) of at most [`MAX_SCENARIO_BYTES`], checked before it is read
+/// and again while reading (a file that grows meanwhile is cut off at the bound and refused).
+fn read_bounded(path: &Path) -> Result<String, String> {
+    use std::io::Read as _;
+    let cannot = |e: std::io::Error| format!("cannot read the scenario file: {e}");
+    // Looked at before opening (opening a named pipe waits for a writer) and after.
+    let not_regular = |m: &std::fs::Metadata| {
+        format!(
+            "not a regular file ({}): a scenario is a TOML file",
+            file_kind(&m.file_type())
+        )
+    };
+    let before = std::fs::metadata(path).map_err(cannot)?;
+    if !before.is_file() {
+        return Err(not_regular(&before));
+    }
+    let file = std::fs::File::open(path).map_err(cannot)?;
+    let meta = file.metadata().map_err(cannot)?;
+    if !meta.is_file() {
+        return Err(not_regular(&meta));
+    }
+    let too_big = |n: u64| {
+        format!("the file is {n} bytes, more than a scenario may be ({MAX_SCENARIO_BYTES} bytes)")
+    };
+    if meta.len() > MAX_SCENARIO_BYTES {
+        return Err(too_big(meta.len()));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
+    file.take(MAX_SCENARIO_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_SCENARIO_BYTES {
+        return Err(too_big(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "cannot read the scenario file: not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+/// What a file that is not a regular file is, for the error.
+pub(crate) fn file_kind(t: &std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt as _;
+    if t.is_dir() {
+        "a folder"
+    } else if t.is_char_device() {
+        "a character device"
+    } else if t.is_block_device() {
+        "a block device"
+    } else if t.is_fifo() {
+        "a named pipe"
+    } else if t.is_socket() {
+        "a socket"
+    } else {
+        "an unknown kind of file"
     }
 }
 

@@ -16,6 +16,19 @@ type R<T> = Result<T, ScenarioError>;
 /// The longest sensing or command delay a fault may ask for.
 const MAX_DELAY_TICKS: u32 = 100_000;
 
+/// The largest coordinate (m) of any point: bounds, positions, the rendezvous, obstacles.
+/// Ranges keep the physics finite: squared distances and speeds times times stay far from
+/// `f64::MAX` (1e308 was accepted once, and robots then never moved).
+pub const MAX_COORDINATE: f64 = 1e6;
+/// The largest length (m), speed (m/s), gain or noise.
+pub const MAX_MAGNITUDE: f64 = 1e6;
+/// The longest tick (s).
+pub const MAX_DT: f64 = 1e3;
+/// The longest run (simulated s).
+pub const MAX_DURATION: f64 = 1e9;
+/// The longest extra wall-clock delay of a realtime fault (ms).
+pub const MAX_EXTRA_DELAY_MS: f64 = 60_000.0;
+
 struct Checker<'a, 'b> {
     loc: &'a Locator<'b>,
     /// Fields replaced from the command line, with the flag that set them.
@@ -53,9 +66,36 @@ impl Checker<'_, '_> {
         }
     }
 
+    /// A positive value of at most `max`.
+    fn positive_at_most(&self, field: &str, v: f64, max: f64) -> R<f64> {
+        self.positive(field, v)?;
+        if v <= max {
+            Ok(v)
+        } else {
+            Err(self.err(field, format!("must be at most {max:e}, got {v:e}")))
+        }
+    }
+
+    /// A positive length, speed or gain: at most [`MAX_MAGNITUDE`].
+    fn magnitude(&self, field: &str, v: f64) -> R<f64> {
+        self.positive_at_most(field, v, MAX_MAGNITUDE)
+    }
+
+    fn coordinate(&self, field: &str, v: f64) -> R<f64> {
+        self.finite(field, v)?;
+        if v.abs() <= MAX_COORDINATE {
+            Ok(v)
+        } else {
+            Err(self.err(
+                field,
+                format!("must lie within ±{MAX_COORDINATE:e} m, got {v:e}"),
+            ))
+        }
+    }
+
     fn point(&self, field: &str, p: [f64; 2]) -> R<Point2> {
-        self.finite(&format!("{field}[0]"), p[0])?;
-        self.finite(&format!("{field}[1]"), p[1])?;
+        self.coordinate(&format!("{field}[0]"), p[0])?;
+        self.coordinate(&format!("{field}[1]"), p[1])?;
         Ok(p.into())
     }
 
@@ -104,7 +144,7 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
         (&bounds, &map, &obstacles),
     )?;
     let reach_radius = match raw.rendezvous.reach_radius {
-        Some(v) => c.positive("rendezvous.reach_radius", v)?,
+        Some(v) => c.magnitude("rendezvous.reach_radius", v)?,
         None => packing_reach_radius(positions.len(), robot.safe_distance),
     };
 
@@ -182,8 +222,8 @@ fn check_name(c: &Checker<'_, '_>, name: &str) -> R<()> {
 /// Bounds, dt and duration.
 fn world(c: &Checker<'_, '_>, w: &RawWorld) -> R<([Point2; 2], f64, f64)> {
     let bounds = c.corners("world.bounds", w.bounds)?;
-    let dt = c.positive("world.dt", w.dt)?;
-    let duration = c.positive("world.duration", w.duration)?;
+    let dt = c.positive_at_most("world.dt", w.dt, MAX_DT)?;
+    let duration = c.positive_at_most("world.duration", w.duration, MAX_DURATION)?;
     if duration / dt > 1e9 {
         return Err(c.err(
             "world.duration",
@@ -196,10 +236,10 @@ fn world(c: &Checker<'_, '_>, w: &RawWorld) -> R<([Point2; 2], f64, f64)> {
 
 fn robot_spec(c: &Checker<'_, '_>, r: &RawRobots) -> R<RobotSpec> {
     let robot = RobotSpec {
-        radius: c.positive("robots.radius", r.radius)?,
-        safe_distance: c.positive("robots.safe_distance", r.safe_distance)?,
-        sensing_range: c.positive("robots.sensing_range", r.sensing_range)?,
-        max_speed: c.positive("robots.max_speed", r.max_speed)?,
+        radius: c.magnitude("robots.radius", r.radius)?,
+        safe_distance: c.magnitude("robots.safe_distance", r.safe_distance)?,
+        sensing_range: c.magnitude("robots.sensing_range", r.sensing_range)?,
+        max_speed: c.magnitude("robots.max_speed", r.max_speed)?,
     };
     if robot.sensing_range < robot.safe_distance {
         return Err(c.err(
@@ -399,9 +439,9 @@ fn controller(c: &Checker<'_, '_>, raw: &RawController, robot: &RobotSpec) -> R<
     Ok(ControllerParams {
         kind,
         circulation,
-        k_gtg: c.positive("controller.k_gtg", raw.k_gtg)?,
-        lambda_ob: c.positive("controller.lambda_ob", raw.lambda_ob)?,
-        k_fw: c.positive("controller.k_fw", raw.k_fw)?,
+        k_gtg: c.magnitude("controller.k_gtg", raw.k_gtg)?,
+        lambda_ob: c.magnitude("controller.lambda_ob", raw.lambda_ob)?,
+        k_fw: c.magnitude("controller.k_fw", raw.k_fw)?,
         safe_distance: robot.safe_distance,
         max_speed: robot.max_speed,
     })
@@ -437,19 +477,27 @@ fn fault_fields(
         f.command_delay_ticks,
         &mut s.command_delay_ticks,
     )?;
-    let non_negative = |name: &str, v: Option<f64>, to: &mut f64| match v {
+    let non_negative = |name: &str, v: Option<f64>, to: &mut f64, max: f64| match v {
         Some(v) if !(v.is_finite() && v >= 0.0) => Err(c.err(
             &field(name),
             format!("must be a finite number >= 0, got {v}"),
         )),
+        Some(v) if v > max => {
+            Err(c.err(&field(name), format!("must be at most {max:e}, got {v:e}")))
+        }
         Some(v) => {
             *to = v;
             Ok(())
         }
         None => Ok(()),
     };
-    non_negative("extra_delay_ms", f.extra_delay_ms, &mut s.extra_delay_ms)?;
-    non_negative("noise", f.noise, &mut s.noise)?;
+    non_negative(
+        "extra_delay_ms",
+        f.extra_delay_ms,
+        &mut s.extra_delay_ms,
+        MAX_EXTRA_DELAY_MS,
+    )?;
+    non_negative("noise", f.noise, &mut s.noise, MAX_MAGNITUDE)?;
     if let Some(v) = f.drop {
         if !(0.0..=1.0).contains(&v) {
             return Err(c.err(&field("drop"), format!("is a probability: 0 to 1, got {v}")));
@@ -560,7 +608,7 @@ fn obstacle(c: &Checker<'_, '_>, i: usize, o: &RawObstacle) -> R<ObstacleSpec> {
     Ok(match o.kind {
         ObstacleKind::Circle => ObstacleSpec::Circle {
             center: c.point(&f("center"), o.center.ok_or_else(|| need("center"))?)?,
-            radius: c.positive(&f("radius"), o.radius.ok_or_else(|| need("radius"))?)?,
+            radius: c.magnitude(&f("radius"), o.radius.ok_or_else(|| need("radius"))?)?,
         },
         ObstacleKind::Rectangle => {
             let min = c.point(&f("min"), o.min.ok_or_else(|| need("min"))?)?;
