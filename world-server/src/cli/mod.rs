@@ -3,6 +3,7 @@
 pub mod args;
 mod maps_dir;
 mod plan;
+mod printable;
 pub(crate) mod report;
 pub mod sweep;
 
@@ -12,6 +13,7 @@ use crate::run::run_dir;
 use crate::run::{self as runner, Silent};
 use crate::scenario::{Overrides, Scenario, ScenarioError};
 use args::{Args, BenchmarkArgs, Command, RunArgs};
+use printable::printable;
 use shared_types::services;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -129,8 +131,13 @@ pub fn run(args: &RunArgs) -> Result<u8, CliError> {
         }
         hold_live(held, &plan);
     }
+    let recorder_lost = summary
+        .recorder
+        .as_ref()
+        .is_some_and(|r| r.died || r.failed_exit.is_some());
     Ok(match stopped_by {
-        0 if summary.recorder.as_ref().is_some_and(|r| r.died) => 1,
+        0 if summary.agents_failed.is_some() => runner::agent_failure::AGENTS_FAILED_EXIT,
+        0 if recorder_lost => 1,
         0 => 0,
         sig => 128 + sig as u8,
     })
@@ -390,13 +397,19 @@ pub fn check(path: &Path) -> Result<u8, CliError> {
     let limit = ProcessLimit::here();
     let n = s.robot_count();
     if limit.allows(n) {
-        println!("{}: ok", path.display());
+        println!("{}: ok", printable(&path.display().to_string()));
     } else {
-        println!("{}: ok for --agents in-process only", path.display());
+        println!(
+            "{}: ok for --agents in-process only",
+            printable(&path.display().to_string())
+        );
     }
     println!("  name          {}", s.name);
     if let Some(d) = &s.description {
-        println!("  description   {}", d.lines().next().unwrap_or(""));
+        println!(
+            "  description   {}",
+            printable(d.lines().next().unwrap_or(""))
+        );
     }
     println!("  robots        {}", s.robot_count());
     println!(

@@ -154,6 +154,9 @@ fn extras(s: &RunSummary, out: &mut String) {
         let _ = writeln!(out, "  {:<18} {}", "modes", shares.join(", "));
     }
     realtime_rows(s, out);
+    if let Some(f) = &s.agents_failed {
+        let _ = writeln!(out, "  {:<18} {}", "AGENTS FAILED", f.table_line(s.robots));
+    }
     down_row(s, out);
     teardown_row(s, out);
     not_reached_row(s, out);

@@ -1,6 +1,7 @@
 //! Carrying out a resolved [`RunPlan`]: the agent link and the recording are set up, the
 //! tick pipeline runs under its observers and pacing, and the summary is built.
 
+pub mod agent_failure;
 mod frames;
 pub mod observe;
 mod pacing;
@@ -299,6 +300,7 @@ fn observers<'a>(
     let mut o = Observers::default();
     o.add(Digest::default());
     o.add(AgentCounts::new(n));
+    o.add(agent_failure::AgentFailures::new(n));
     o.add(SettlingObserver::new(scenario, plan.stop_when));
     o.add(ContactObserver::new(scenario));
     if !plan.lockstep() {

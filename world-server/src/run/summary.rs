@@ -163,6 +163,9 @@ pub struct RunSummary {
     pub rt_scheduling: Option<shared_types::sched::RtGrant>,
     /// The run was stopped (Ctrl-C, SIGTERM) before its duration.
     pub interrupted: bool,
+    /// Every agent down at the end, or agents that died before their first valid command:
+    /// the run measured nothing and exits 3 (`null` otherwise).
+    pub agents_failed: Option<super::agent_failure::AgentsFailed>,
     /// `settled`, `time_to_settle`, `final_spread`, `settle_speed`, `settle_window`.
     #[serde(flatten)]
     pub settling: SettlingReport,
@@ -247,6 +250,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         dropped_commands: sim.dropped().iter().sum(),
         run_id: plan.run_id().map(ToString::to_string),
         interrupted,
+        agents_failed: None,
         settling: SettlingReport::default(),
         contacts: ContactReport::default(),
         // Classified once the observers filled in settling and contacts (`run_with_link`).
