@@ -20,8 +20,9 @@ pub const RUNS_FOLDER: &str = "runs";
 /// How often a process run looks whether its recorder is still alive.
 const RECORDER_CHECK: Duration = Duration::from_millis(200);
 
-/// Where a run records and what happens if the name is taken: `--record FILE` must be free
-/// unless `force`; without it the name is `runs/<scenario>-<controller>-<k>.mcap` with the
+/// Where a run records and what happens if the name is taken: `--record FILE` must be a
+/// regular file or free (never a device, a folder or a dangling link, even with `force`),
+/// and free unless `force`; without it the name is `runs/<scenario>-<controller>-<k>.mcap` with the
 /// first free k, and a run that finds its k taken when it finishes takes the next one, so
 /// two runs never write one file and nothing is overwritten.
 pub fn recording_target(
@@ -29,6 +30,9 @@ pub fn recording_target(
     s: &Scenario,
     force: bool,
 ) -> Result<(PathBuf, Existing), String> {
+    if let Some(p) = &explicit {
+        recorder::writer::check_target(p).map_err(|e| e.to_string())?;
+    }
     match explicit {
         Some(p) if force => Ok((p, Existing::Replace)),
         Some(p) if p.exists() => Err(format!(
@@ -362,27 +366,57 @@ impl ProcessRecording {
             messages: 0,
             bytes: std::fs::metadata(path).map_or(0, |m| m.len()),
             died: true,
+            failed_exit: None,
         }
     }
 
     /// Waits for the recorder to write its last chunk and exit; its report goes into the
-    /// summary. A recorder that died, or exited without a report, gives a report with
-    /// `died: true` and the partial file's path.
+    /// summary. A recorder that died, or was killed at the end, gives a report with
+    /// `died: true` and the partial file's path; one that exited with an error of its own
+    /// (it could not write the file) gives `failed_exit`, not `died`.
     pub fn finish(&mut self, timeout: std::time::Duration) -> Option<RecorderReport> {
         if self.died.is_some() {
             return Some(self.died_report());
         }
-        let child = self.child.take()?;
-        // Late: SIGTERM, which lets it finish the file.
-        reap_all(vec![child], timeout, Late::Terminate);
+        let mut child = self.child.take()?;
+        let status = wait_or_terminate(&mut child, timeout);
         // The recorder writes its report last, just before it exits with success; a
         // recorder that failed or was killed leaves none.
         let report =
             std::fs::read_to_string(shared_types::services::recorder_report_file(&self.run))
                 .ok()
                 .and_then(|text| serde_json::from_str(&text).ok());
-        Some(report.unwrap_or_else(|| self.died_report()))
+        Some(report.unwrap_or_else(|| {
+            let mut r = self.died_report();
+            if let Some(code) = status.and_then(|s| s.code()).filter(|c| *c != 0) {
+                r.died = false;
+                r.failed_exit = Some(code);
+            }
+            r
+        }))
     }
+}
+
+/// The exit status of `child` within `timeout`; after it, SIGTERM (which lets a recorder
+/// finish its file) and a wait. `None` when it cannot be waited for or ran past the timeout.
+fn wait_or_terminate(
+    child: &mut std::process::Child,
+    timeout: Duration,
+) -> Option<std::process::ExitStatus> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        match child.try_wait() {
+            Ok(Some(status)) => return Some(status),
+            Ok(None) if Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            Ok(None) => break,
+            Err(_) => return None,
+        }
+    }
+    shared_types::children::signal(child.id(), libc::SIGTERM);
+    let _ = child.wait();
+    None
 }
 
 impl FrameSink for ProcessRecording {
