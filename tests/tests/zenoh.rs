@@ -141,6 +141,21 @@ fn zenoh_flags_are_checked_before_a_run() {
                 "--agents",
                 "external",
                 "--listen",
+                "tcp/0.0.0.0:7447",
+            ],
+            "refusing to listen on tcp/0.0.0.0:7447: the Zenoh link has no TLS",
+        ),
+        (
+            vec!["--transport", "zenoh", "--listen", "tcp/10.77.0.1:7447"],
+            "pass --insecure",
+        ),
+        (
+            vec![
+                "--transport",
+                "zenoh",
+                "--agents",
+                "external",
+                "--listen",
                 "tcp/127.0.0.1:7447",
                 "--spawn-skip",
                 "1",
@@ -269,6 +284,8 @@ fn server_in_a(
         "external",
         "--listen",
         &listen,
+        // The namespaces' private veth pair; the refusal without it is tested below.
+        "--insecure",
         "--run-id",
         run_id,
         "--join-timeout-s",

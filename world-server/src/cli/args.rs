@@ -162,6 +162,11 @@ pub struct RunArgs {
     /// 127.0.0.1 for spawned agents; required with --agents external].
     #[arg(long, value_name = "tcp/HOST:PORT")]
     pub listen: Option<String>,
+    /// Zenoh: allow --listen on an address other than loopback. The Zenoh link has no TLS
+    /// and no authentication: anyone who reaches the port can join as any robot, read
+    /// every robot's sensing and send commands (docs/zenoh.md, "Threat model").
+    #[arg(long)]
+    pub insecure: bool,
     /// lockstep: every tick waits for every agent (deterministic); realtime: ticks follow the
     /// wall clock at 1/dt.
     #[arg(long, value_enum, default_value = "lockstep")]

@@ -174,12 +174,15 @@ fn zenoh_plan(args: &RunArgs, n: usize, external: bool) -> Result<Agents, CliErr
         (Some(l), _) => l.clone(),
         (None, true) => {
             return Err(CliError::BadInput(
-                "--agents external needs --listen tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447)".into(),
+                "--agents external needs --listen tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447; another \
+                 host's address needs --insecure: the link has no TLS)"
+                    .into(),
             ));
         }
         (None, false) => zenoh::free_loopback_endpoint().map_err(CliError::Failed)?,
     };
     zenoh::check_endpoint("--listen", &listen).map_err(CliError::BadInput)?;
+    zenoh::check_exposure(&listen, args.insecure).map_err(CliError::BadInput)?;
     if external {
         refuse_spawn_flags(&args.process)?;
     }

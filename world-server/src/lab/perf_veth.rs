@@ -91,6 +91,8 @@ fn server_command(
         .arg(scenario)
         .args(["--transport", "zenoh", "--agents", "process"])
         .args(["--listen", &format!("tcp/{SERVER_IP}:{PORT}")])
+        // The pair's own private link: nothing else reaches it.
+        .arg("--insecure")
         .args(["--agent-cmd", &agent_cmd])
         .args(["--tick-timeout-ms", "5000"])
         .args(["--join-timeout-s", &join_timeout_s.to_string()])

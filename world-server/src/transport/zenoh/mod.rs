@@ -75,9 +75,65 @@ pub fn check_endpoint(flag: &str, e: &str) -> Result<(), String> {
     }
 }
 
+/// Whether an endpoint's host is this machine only (`127.0.0.0/8`, `::1`, `localhost`):
+/// nothing another host sends reaches it.
+pub fn is_loopback(endpoint: &str) -> bool {
+    let Some((host, _)) = endpoint
+        .split_once('/')
+        .and_then(|(_, a)| a.rsplit_once(':'))
+    else {
+        return false;
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host.eq_ignore_ascii_case("localhost")
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
+/// A server told to listen where other hosts reach it refuses, unless `insecure`: the
+/// link has neither TLS nor authentication, so anyone who reaches the port could drive the
+/// robots.
+pub fn check_exposure(listen: &str, insecure: bool) -> Result<(), String> {
+    if insecure || is_loopback(listen) {
+        return Ok(());
+    }
+    Err(format!(
+        "refusing to listen on {listen}: the Zenoh link has no TLS and no authentication, so \
+         any host that reaches this port can join as any robot, read every robot's sensing \
+         and send commands. Listen on loopback (tcp/127.0.0.1:PORT, e.g. behind an SSH \
+         tunnel or a VPN), or pass --insecure on a network you trust (docs/zenoh.md, \
+         \"Threat model\")"
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_loopback_listens_without_insecure() {
+        for l in [
+            "tcp/127.0.0.1:7447",
+            "tcp/127.8.0.1:1",
+            "tcp/[::1]:7447",
+            "tcp/localhost:9",
+        ] {
+            assert!(is_loopback(l), "{l}");
+            assert!(check_exposure(l, false).is_ok(), "{l}");
+        }
+        for l in [
+            "tcp/0.0.0.0:7447",
+            "tcp/[::]:7447",
+            "tcp/10.77.0.1:9",
+            "tcp/example.org:1",
+        ] {
+            assert!(!is_loopback(l), "{l}");
+            let e = check_exposure(l, false).unwrap_err();
+            assert!(e.contains("--insecure") && e.contains(l), "{e}");
+            assert!(check_exposure(l, true).is_ok(), "{l}");
+        }
+    }
 
     #[test]
     fn endpoints() {
