@@ -137,7 +137,9 @@ mod tests {
         let n = packed.len() as u64;
         let e = chunk_records(&header("zstd", 50, 0, n), &packed).1.unwrap();
         assert!(e.contains("holds 51"), "{e}");
-        let e = chunk_records(&header("zstd", 100, 1, n), &packed).1.unwrap();
+        let e = chunk_records(&header("zstd", 100, 1, n), &packed)
+            .1
+            .unwrap();
         assert!(e.contains("checksum"), "{e}");
         let e = chunk_records(&header("lz4", 100, 0, n), &packed).1.unwrap();
         assert!(e.contains("does not unpack"), "{e}");
