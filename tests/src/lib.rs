@@ -1,6 +1,7 @@
 //! Helpers shared by the end-to-end tests: paths, scenario loading and in-process runs.
 
 mod command;
+pub mod fuzz;
 
 pub use command::{
     output, read_json, run_summary, scenario_file, stderr, stdout, succeed, tool, world_server,

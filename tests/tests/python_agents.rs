@@ -587,7 +587,98 @@ fn a_python_controller_that_raises_costs_only_its_robot() {
         down.iter().enumerate().all(|(i, d)| i == 1 || *d == 0),
         "only robot 1 is down: {down:?}"
     );
+    // It answered for 50 ticks first: a loss mid-run, not a failed run.
+    assert!(
+        summary["agents_failed"].is_null(),
+        "{}",
+        summary["agents_failed"]
+    );
     runs.assert_clean("py-raise");
+}
+
+/// A Python agent script whose controller raises at its first tick for the robots `dying`
+/// (all robots for `None`).
+fn first_tick_raiser(runs: &Runs, dying: Option<u32>) -> String {
+    let script = runs.0.path("first-tick.py");
+    let cond = match dying {
+        Some(k) => format!("config.robot_id == {k}"),
+        None => "True".into(),
+    };
+    std::fs::write(
+        &script,
+        format!(
+            "import sys\nsys.path.insert(0, {:?})\n\
+             from rendezvous_agent import Mode, run\n\
+             def controller(sensing, config):\n\
+             \x20   if {cond}:\n\
+             \x20       raise AttributeError('py-first: broken agent')\n\
+             \x20   return 0.5, 0.0, Mode.GO_TO_GOAL\n\
+             run(controller)\n",
+            root().join("python").display().to_string()
+        ),
+    )
+    .unwrap();
+    format!("{} {}", python().display(), script.display())
+}
+
+/// `world-server run fig7 --agent-cmd AGENT` with the end table (not quiet): exit code,
+/// table, summary.
+fn run_with_table(runs: &Runs, run_id: &str, agent: &str) -> (Option<i32>, String, Value) {
+    let summary = runs.0.path(&format!("{run_id}.json"));
+    let out = Process::new(bin("world-server"))
+        .arg("run")
+        .arg(scenario_path("fig7-modified-swarm"))
+        .args(["--no-record", "--summary"])
+        .arg(&summary)
+        .args(["--run-id", run_id, "--agent-cmd", agent])
+        .args(["--duration", "2", "--tick-timeout-ms", "300"])
+        .env(RUNS_DIR_ENV, runs.dir())
+        .output()
+        .expect("world-server starts");
+    let text = std::fs::read_to_string(&summary).expect("summary written");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        serde_json::from_str(&text).unwrap(),
+    )
+}
+
+#[test]
+fn a_run_whose_agents_all_die_at_their_first_tick_exits_3() {
+    let runs = Runs::new("py-alldie");
+    let agent = first_tick_raiser(&runs, None);
+    let (code, table, summary) = run_with_table(&runs, "py-alldie", &agent);
+    assert_eq!(code, Some(3), "{table}");
+    let failed = &summary["agents_failed"];
+    assert_eq!(failed["all_down"], true, "{failed}");
+    let early: Vec<u64> = failed["died_before_first_command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(early, (0..10).collect::<Vec<u64>>());
+    assert!(
+        table.contains("AGENTS FAILED") && table.contains("all 10 agents were down"),
+        "{table}"
+    );
+    runs.assert_clean("py-alldie");
+}
+
+#[test]
+fn one_agent_dead_before_its_first_command_fails_the_run() {
+    let runs = Runs::new("py-onedie");
+    let agent = first_tick_raiser(&runs, Some(4));
+    let (code, table, summary) = run_with_table(&runs, "py-onedie", &agent);
+    assert_eq!(code, Some(3), "{table}");
+    let failed = &summary["agents_failed"];
+    assert_eq!(failed["all_down"], false, "{failed}");
+    assert_eq!(failed["died_before_first_command"], json!([4]), "{failed}");
+    assert!(
+        table.contains("1 died before their first valid command (robot 4)"),
+        "{table}"
+    );
+    runs.assert_clean("py-onedie");
 }
 
 #[test]

@@ -677,3 +677,40 @@ fn runs_never_share_or_overwrite_a_recording() {
         "replaced with --force"
     );
 }
+
+#[test]
+fn a_recorder_that_cannot_name_its_file_failed_and_did_not_die() {
+    let dir = Scratch::new("rec-fail");
+    let mcap = dir.path("taken.mcap");
+    let summary = dir.path("s.json");
+    let sc = scenario_path("fig6-modified-single");
+    let server = Command::new(bin("world-server"))
+        .args(["run", s(&sc), "--mode", "realtime", "--duration", "3"])
+        .args(["--record", s(&mcap), "--summary", s(&summary)])
+        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    await_agents(server.id(), 1);
+    // The name is free when the run starts and taken by a folder when the recording is
+    // complete: the recorder refuses to replace it and exits 1.
+    std::fs::create_dir(&mcap).unwrap();
+    let out = server.wait_with_output().unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let r = &read_json(&summary)["recorder"];
+    assert_eq!(r["died"], false, "{r}");
+    assert_eq!(r["failed_exit"], 1, "{r}");
+    assert!(
+        stdout.contains("RECORDER FAILED (exit 1") && !stdout.contains("RECORDER DIED"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("a folder"),
+        "the recorder's own error: {stderr}"
+    );
+}
