@@ -283,3 +283,41 @@ pub fn plot(input: &Path, output: &Path) -> Result<Tracks, PlotError> {
     }
     Ok(tracks)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn world(robots: usize, bounds: [[f64; 2]; 2]) -> WorldInfo {
+        WorldInfo {
+            scenario: "t".into(),
+            description: None,
+            scenario_file: None,
+            scenario_text: None,
+            bounds,
+            dt: 0.01,
+            seed: 1,
+            robots,
+            radius: 0.5,
+            safe_distance: 2.0,
+            sensing_range: 4.0,
+            rendezvous: [5.0, 5.0],
+            reach_radius: 1.0,
+            controller: "nsb".into(),
+            circulation: "paper".into(),
+            obstacles: vec![],
+            settings: Default::default(),
+        }
+    }
+
+    #[test]
+    fn a_world_attachment_that_cannot_size_a_plot_is_refused() {
+        let b = [[0.0, 0.0], [10.0, 10.0]];
+        assert!(drawable(&world(10, b)).is_ok());
+        // A robot count from a corrupt attachment once sized two vectors: an abort.
+        let e = drawable(&world(usize::MAX / 8, b)).unwrap_err();
+        assert!(e.contains("robots"), "{e}");
+        assert!(drawable(&world(10, [[0.0, 0.0], [f64::INFINITY, 10.0]])).is_err());
+        assert!(drawable(&world(10, [[10.0, 0.0], [0.0, 10.0]])).is_err());
+    }
+}

@@ -65,6 +65,12 @@ pub fn orca(params: &ControllerParams, sensing: &Sensing, goal: Point2, own: Poi
         time_horizon: TIME_HORIZON,
         obstacle_time_horizon: OBSTACLE_TIME_HORIZON,
     };
+    if !solvable(&me, &neighbours, &obstacles, vec2(preferred), params) {
+        // A sensing or configuration that f32 cannot hold (NaN, past f32::MAX, a negative
+        // speed): dodgy_2d panics on it (`clamp` with NaN bounds, found by the wire fuzzer).
+        // The world never sends one; an agent fed one holds still rather than die.
+        return (V2::zeros(), Mode::GoToGoal);
+    }
     let v = me.compute_avoiding_velocity(
         &neighbours,
         &obstacles,
@@ -75,6 +81,33 @@ pub fn orca(params: &ControllerParams, sensing: &Sensing, goal: Point2, own: Poi
     );
     let v = V2::new(f64::from(v.x), f64::from(v.y));
     (v, mode(params, sensing, &v, &preferred))
+}
+
+/// The largest magnitude handed to dodgy_2d, far past any real distance or speed: its
+/// `f32` squares (1e24) and their sums stay well below `f32::MAX` (3.4e38).
+const F32_LIMIT: f32 = 1e12;
+
+/// Every number dodgy_2d gets is finite and at most [`F32_LIMIT`], the speed and radius
+/// positive.
+fn solvable(
+    me: &Agent,
+    neighbours: &[Cow<'_, Agent>],
+    obstacles: &[Cow<'_, Obstacle>],
+    preferred: Vec2,
+    params: &ControllerParams,
+) -> bool {
+    let ok = |x: f32| x.abs() <= F32_LIMIT;
+    let fin = |v: Vec2| ok(v.x) && ok(v.y);
+    let speed = params.max_speed as f32;
+    let agents_ok = std::iter::once(me)
+        .chain(neighbours.iter().map(|n| n.as_ref()))
+        .all(|a| fin(a.position) && fin(a.velocity) && ok(a.radius) && a.radius > 0.0);
+    let walls_ok = obstacles.iter().all(|o| match o.as_ref() {
+        Obstacle::Open { vertices } | Obstacle::Closed { vertices } => {
+            vertices.iter().all(|v| fin(*v))
+        }
+    });
+    agents_ok && walls_ok && fin(preferred) && ok(speed) && speed > 0.0
 }
 
 fn vec2(v: V2) -> Vec2 {
@@ -176,6 +209,30 @@ mod tests {
         }
         s.neighbour_count = neighbours.len() as u32;
         s
+    }
+
+    #[test]
+    fn a_sensing_f32_cannot_hold_holds_still_instead_of_panicking() {
+        // Found by the wire fuzzer (tests/fuzz/wire/): dodgy_2d's clamp got NaN bounds.
+        let near = Point2::new(1.0, 0.0);
+        for (neighbour, velocity) in [
+            (Point2::new(f64::NAN, 0.0), Point2::ZERO),
+            (Point2::new(1e300, 0.0), Point2::ZERO),
+            (near, Point2::new(0.0, f64::INFINITY)),
+        ] {
+            let s = sensing(Point2::new(0.0, 0.0), &[(neighbour, velocity)]);
+            let (v, _) = orca(&params(), &s, Point2::new(30.0, 0.0), Point2::ZERO);
+            assert_eq!(v, V2::zeros(), "{neighbour:?} {velocity:?}");
+        }
+        let bad = ControllerParams {
+            max_speed: -3.0,
+            ..params()
+        };
+        let s = sensing(Point2::new(0.0, 0.0), &[(near, Point2::ZERO)]);
+        assert_eq!(
+            orca(&bad, &s, Point2::new(30.0, 0.0), Point2::ZERO).0,
+            V2::zeros()
+        );
     }
 
     #[test]

@@ -37,14 +37,28 @@ pub fn validate_command(
 }
 
 /// `sat(v, max_speed)`: `v` scaled down to at most `max_speed`.
+///
+/// A command is only checked to be finite, and an agent may send any finite velocity (the
+/// wire fuzzer sent `(0.5, 1.8e308)`): there `v.y * max_speed` overflows, or the norm itself
+/// does, and the robot would have jumped to infinity. Such a velocity is scaled by a power
+/// of two first (exact), which keeps its direction. Ordinary velocities take the first,
+/// unchanged expression, so no trajectory changes by a bit.
 pub fn saturate(v: Point2, max_speed: f64) -> Point2 {
     let n = v.norm();
-    if n > max_speed {
-        Point2::new(v.x * max_speed / n, v.y * max_speed / n)
-    } else {
-        v
+    if n <= max_speed {
+        return v;
     }
+    let s = Point2::new(v.x * max_speed / n, v.y * max_speed / n);
+    if s.x.is_finite() && s.y.is_finite() {
+        return s;
+    }
+    let w = Point2::new(v.x * TINY, v.y * TINY);
+    let m = w.norm();
+    Point2::new(w.x / m * max_speed, w.y / m * max_speed)
 }
+
+/// 2^-600: brings any finite coordinate far below the square root of `f64::MAX`.
+const TINY: f64 = 2.409919865102884e-181;
 
 /// Robot positions and the velocities last applied.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,6 +99,27 @@ impl WorldState {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn huge_finite_velocities_saturate_to_finite_ones() {
+        // Found by the wire fuzzer (tests/fuzz/wire/): the y component overflowed to inf.
+        for v in [
+            Point2::new(0.5, f64::MAX),
+            Point2::new(f64::MAX, f64::MAX),
+            Point2::new(-1e308, 1e300),
+        ] {
+            let s = saturate(v, 3.0);
+            assert!(s.x.is_finite() && s.y.is_finite(), "{v:?} -> {s:?}");
+            assert!((s.norm() - 3.0).abs() < 1e-12, "{v:?} -> {s:?}");
+            assert!(s.x.signum() == v.x.signum() && s.y.signum() == v.y.signum());
+        }
+        // Ordinary ones keep the first expression, bit for bit.
+        let v = Point2::new(30.0, 40.0);
+        assert_eq!(
+            saturate(v, 3.0),
+            Point2::new(30.0 * 3.0 / 50.0, 40.0 * 3.0 / 50.0)
+        );
+    }
 
     #[test]
     fn step_saturates_and_integrates() {
