@@ -154,7 +154,10 @@ mod tests {
         f.answered = vec![true, false];
         down(&mut f, 1);
         let v = f.verdict().unwrap();
-        assert_eq!((v.all_down, &v.died_before_first_command[..]), (false, &[1][..]));
+        assert_eq!(
+            (v.all_down, &v.died_before_first_command[..]),
+            (false, &[1][..])
+        );
         assert!(v.table_line(2).contains("exit 3"));
     }
 }
