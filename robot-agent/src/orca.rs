@@ -102,9 +102,11 @@ fn solvable(
     let agents_ok = std::iter::once(me)
         .chain(neighbours.iter().map(|n| n.as_ref()))
         .all(|a| fin(a.position) && fin(a.velocity) && ok(a.radius) && a.radius > 0.0);
+    // A wall of zero length has no direction: dodgy_2d's normalisation gives NaN.
     let walls_ok = obstacles.iter().all(|o| match o.as_ref() {
         Obstacle::Open { vertices } | Obstacle::Closed { vertices } => {
             vertices.iter().all(|v| fin(*v))
+                && vertices.windows(2).all(|w| (w[1] - w[0]).length() > 1e-6)
         }
     });
     agents_ok && walls_ok && fin(preferred) && ok(speed) && speed > 0.0
@@ -222,7 +224,15 @@ mod tests {
         ] {
             let s = sensing(Point2::new(0.0, 0.0), &[(neighbour, velocity)]);
             let (v, _) = orca(&params(), &s, Point2::new(30.0, 0.0), Point2::ZERO);
-            assert_eq!(v, V2::zeros(), "{neighbour:?} {velocity:?}");
+            assert!(
+                v.x.is_finite() && v.y.is_finite(),
+                "{neighbour:?} {velocity:?}"
+            );
+            // A NaN or infinite neighbour is already left out by the random-direction filter
+            // (its comparisons are false); one past f32::MAX reaches the check.
+            if neighbour.x == 1e300 {
+                assert_eq!(v, V2::zeros(), "{neighbour:?} {velocity:?}");
+            }
         }
         let bad = ControllerParams {
             max_speed: -3.0,
@@ -233,6 +243,23 @@ mod tests {
             orca(&bad, &s, Point2::new(30.0, 0.0), Point2::ZERO).0,
             V2::zeros()
         );
+    }
+
+    #[test]
+    fn the_wire_fuzzer_s_sensings_are_answered_without_a_panic() {
+        // tests/fuzz/wire/ holds every input that ever failed the wire fuzz target.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fuzz/wire");
+        let mut n = 0;
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let Ok(s) = shared_types::wire::decode_sensing(&std::fs::read(e.path()).unwrap())
+            else {
+                continue;
+            };
+            let (v, _) = orca(&params(), &s, Point2::new(90.0, 65.0), Point2::ZERO);
+            assert!(v.x.is_finite() && v.y.is_finite(), "{}", e.path().display());
+            n += 1;
+        }
+        assert!(n > 0, "no sensing among the regression inputs");
     }
 
     #[test]
