@@ -58,11 +58,22 @@ pub struct RecorderReport {
     /// which `recorder salvage` turns into a complete one.
     #[serde(default)]
     pub died: bool,
+    /// The recorder was alive to the end but exited with this code instead of finishing
+    /// (it could not write the file, say; its error is on stderr): it did not die.
+    #[serde(default)]
+    pub failed_exit: Option<i32>,
 }
 
 impl RecorderReport {
     /// The end table's line for the recording.
     pub fn table_line(&self) -> String {
+        if let Some(code) = self.failed_exit {
+            return format!(
+                "RECORDER FAILED (exit {code}, its error is above): partial file {} ({:.1} MB)",
+                self.path,
+                self.bytes as f64 / 1e6
+            );
+        }
         if self.died {
             return format!(
                 "RECORDER DIED: partial file {} ({:.1} MB); recover it with `recorder salvage {} OUT.mcap`",
@@ -78,5 +89,39 @@ impl RecorderReport {
             self.dropped,
             self.bytes as f64 / 1e6
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recorder_that_failed_is_not_said_to_have_died() {
+        let failed = RecorderReport {
+            path: "r.mcap.7.part".into(),
+            failed_exit: Some(1),
+            ..RecorderReport::default()
+        };
+        let line = failed.table_line();
+        assert!(line.starts_with("RECORDER FAILED (exit 1"), "{line}");
+        assert!(!line.contains("DIED"), "{line}");
+        let died = RecorderReport {
+            died: true,
+            ..failed.clone()
+        };
+        assert!(
+            RecorderReport {
+                failed_exit: None,
+                ..died
+            }
+            .table_line()
+            .starts_with("RECORDER DIED")
+        );
+        // Reports written before the field existed still read.
+        let old: RecorderReport =
+            serde_json::from_str(r#"{"path":"a","frames":1,"dropped":0,"messages":2,"bytes":3}"#)
+                .unwrap();
+        assert_eq!(old.failed_exit, None);
     }
 }

@@ -128,6 +128,7 @@ impl Recording {
             messages,
             bytes,
             died: false,
+            failed_exit: None,
         })
     }
 }

@@ -3,11 +3,13 @@
 pub mod args;
 mod maps_dir;
 mod plan;
+mod printable;
 pub(crate) mod report;
 pub mod sweep;
 
 use crate::cli::report::{Progress, table};
 use args::{Args, BenchmarkArgs, Command, RunArgs};
+use printable::printable;
 use rendezvous_engine::run::{self as runner, Silent};
 use rendezvous_engine::scenario::{Overrides, Scenario, ScenarioError};
 use rendezvous_engine::transport::run_dir;
@@ -132,8 +134,13 @@ pub fn run(args: &RunArgs) -> Result<u8, CliError> {
         }
         hold_live(held, &plan);
     }
+    let recorder_lost = summary
+        .recorder
+        .as_ref()
+        .is_some_and(|r| r.died || r.failed_exit.is_some());
     Ok(match stopped_by {
-        0 if summary.recorder.as_ref().is_some_and(|r| r.died) => 1,
+        0 if summary.agents_failed.is_some() => runner::agent_failure::AGENTS_FAILED_EXIT,
+        0 if recorder_lost => 1,
         0 => 0,
         sig => 128 + sig as u8,
     })
@@ -406,13 +413,19 @@ pub fn check(path: &Path) -> Result<u8, CliError> {
     let limit = ProcessLimit::here();
     let n = s.robot_count();
     if limit.allows(n) {
-        println!("{}: ok", path.display());
+        println!("{}: ok", printable(&path.display().to_string()));
     } else {
-        println!("{}: ok for --agents in-process only", path.display());
+        println!(
+            "{}: ok for --agents in-process only",
+            printable(&path.display().to_string())
+        );
     }
     println!("  name          {}", s.name);
     if let Some(d) = &s.description {
-        println!("  description   {}", d.lines().next().unwrap_or(""));
+        println!(
+            "  description   {}",
+            printable(d.lines().next().unwrap_or(""))
+        );
     }
     println!("  robots        {}", s.robot_count());
     println!(
