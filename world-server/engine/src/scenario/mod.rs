@@ -8,6 +8,7 @@ pub(crate) mod fault_fields;
 mod fault_spec;
 mod placement;
 pub mod raw;
+mod spacing;
 mod validate;
 mod value;
 

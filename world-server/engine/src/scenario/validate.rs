@@ -6,6 +6,7 @@ use super::fault_fields::RawFaultFields;
 use super::raw::{
     ObstacleKind, RawController, RawFaults, RawObstacle, RawRobots, RawScenario, RawWorld,
 };
+use super::spacing::Spacing;
 use super::{MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, placement};
 use crate::geometry::packing_reach_radius;
 use crate::geometry::{ObstacleMap, ObstacleSpec};
@@ -685,25 +686,18 @@ fn collinear_overlap(s: Point2, u: Point2, v: Point2) -> bool {
     orient(s, u, v) == 0.0 && ((u.x - s.x) * (v.x - s.x) + (u.y - s.y) * (v.y - s.y)) > 0.0
 }
 
-/// The first pair of points closer than `min_dist` (sweep over x), as `(earlier, later)` ids.
+/// The first pair of points closer than `min_dist`, as `(earlier, later)` ids: the smallest
+/// later id, then the smallest earlier one. Each point is checked against the earlier ones in
+/// a grid ([`Spacing`]), O(N) for N robots.
 fn first_overlap(p: &[Point2], min_dist: f64) -> Option<(usize, usize)> {
-    let mut order: Vec<usize> = (0..p.len()).collect();
-    order.sort_by(|&a, &b| p[a].x.total_cmp(&p[b].x).then(a.cmp(&b)));
-    let mut found: Option<(usize, usize)> = None;
-    for (k, &i) in order.iter().enumerate() {
-        for &j in &order[k + 1..] {
-            if p[j].x - p[i].x >= min_dist {
-                break;
-            }
-            if p[i].distance(p[j]) < min_dist {
-                let pair = (i.min(j), i.max(j));
-                if found.is_none_or(|f| pair.1 < f.1 || (pair.1 == f.1 && pair.0 < f.0)) {
-                    found = Some(pair);
-                }
-            }
+    let mut seen = Spacing::new(min_dist, p.len());
+    for (j, &q) in p.iter().enumerate() {
+        if let Some(i) = seen.first_closer(q) {
+            return Some((i as usize, j));
         }
+        seen.add(q);
     }
-    found
+    None
 }
 
 #[cfg(test)]
@@ -726,7 +720,7 @@ mod tests {
     }
 
     #[test]
-    fn overlap_sweep_finds_the_first_pair() {
+    fn overlap_search_finds_the_first_pair() {
         let p = pts(&[[0.0, 0.0], [5.0, 0.0], [5.5, 0.0], [0.2, 0.1]]);
         assert_eq!(first_overlap(&p, 1.0), Some((1, 2)));
         assert_eq!(first_overlap(&pts(&[[0.0, 0.0], [2.0, 0.0]]), 1.0), None);
