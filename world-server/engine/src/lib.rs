@@ -8,7 +8,8 @@
 //! what the recorder is told; [`sim`] is the tick pipeline (world, grid, sensing, faults,
 //! metrics, digest, settling, classify); [`transport`] is the seam to the agents and their
 //! run directory; [`scenario`] reads and validates files; [`geometry`] (obstacles) and
-//! [`rng`] (the seeded generator) are the value types everything shares.
+//! [`rng`] (the seeded generator) are the value types everything shares; [`workers`] are
+//! the threads a run spreads its per-robot work over.
 
 pub mod geometry;
 pub mod record;
@@ -17,3 +18,4 @@ pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod transport;
+pub mod workers;

@@ -202,6 +202,11 @@ pub struct RunArgs {
     /// rest inside the reach radius for the settle window (settled). Deterministic.
     #[arg(long, value_enum, default_value = "never")]
     pub stop_when: StopWhen,
+    /// Threads the in-process work is spread over: sensing, in-process agents and the world
+    /// step, in chunks of robots (the trajectory is the same with any count; runs of fewer
+    /// than 1,024 robots stay on one thread) [default: every core]
+    #[arg(long)]
+    pub threads: Option<usize>,
     #[command(flatten)]
     pub process: ProcessArgs,
 }

@@ -11,6 +11,7 @@ use rendezvous_engine::run::{
 use rendezvous_engine::scenario::Scenario;
 use rendezvous_engine::transport::run_dir;
 use rendezvous_engine::transport::{ProcessOptions, ZenohOptions, default_join_timeout, zenoh};
+use rendezvous_engine::workers::Workers;
 use shared_types::sched::RtRequest;
 use shared_types::services::{self, RunId};
 use std::path::{Path, PathBuf};
@@ -52,6 +53,8 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
     let record = record(args, &scenario)?;
     let hold = live_hold(args.live_hold)?;
     let agents = agents(args, scenario.robot_count())?;
+    let workers = Workers::new(args.threads.unwrap_or_else(Workers::all_cores))
+        .map_err(CliError::BadInput)?;
     Ok(RunPlan {
         scenario,
         agents,
@@ -69,6 +72,7 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
         quiet: args.quiet,
         stop: Some(stop),
         stop_when: args.stop_when,
+        workers,
     })
 }
 
@@ -81,6 +85,13 @@ fn check_flags(args: &RunArgs) -> Result<(), CliError> {
     };
     if args.process.tick_timeout_ms == 0 {
         return bad("--tick-timeout-ms", "at least 1", "0".into());
+    }
+    // More threads than a machine could sensibly have is a typo, not a request.
+    match args.threads {
+        Some(t) if !(1..=1024).contains(&t) => {
+            return bad("--threads", "between 1 and 1024", t.to_string());
+        }
+        _ => {}
     }
     let hz = args.record_rate_hz;
     if !(hz.is_finite() && hz > 0.0) {

@@ -125,7 +125,7 @@ pub fn run_keeping_live(
 }
 
 fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Finished, RunError> {
-    let mut link = InProcess::new(&plan.scenario.agent_configs());
+    let mut link = InProcess::with_workers(&plan.scenario.agent_configs(), plan.workers.clone());
     let info = || world_info(&plan.scenario, settings(plan));
     let live = start_live(plan, info())?;
     let mut rec = match &plan.record {
@@ -260,7 +260,7 @@ pub fn run_with_link<'a>(
     let scenario = &plan.scenario;
     let ticks = scenario.ticks();
     let realtime = !plan.lockstep();
-    let mut sim = Simulation::new(scenario, realtime);
+    let mut sim = Simulation::new(scenario, realtime).with_workers(plan.workers.clone());
     let mut observers = observers(plan, sink, progress);
     let mut pacer = Pacer::new(realtime, scenario.dt, ticks);
     let stopped = || {
@@ -308,4 +308,61 @@ fn observers<'a>(
     }
     o.add(ProgressObserver(progress));
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{Overrides, Scenario};
+    use crate::workers::Workers;
+    use std::path::Path;
+
+    fn digest(sc: &Scenario, workers: Workers) -> (String, usize) {
+        let plan = RunPlan {
+            workers,
+            ..RunPlan::in_process(sc.clone())
+        };
+        let s = run(&plan, &mut Silent).unwrap();
+        (s.trajectory_digest, s.threads)
+    }
+
+    /// A swarm of `n` at the bench's density (16 m² per robot) around one obstacle.
+    fn swarm(n: usize, seed: u64, duration: f64) -> Scenario {
+        let side = (n as f64 * 16.0).sqrt().max(60.0).ceil();
+        let (c, q) = (side / 2.0, side / 4.0);
+        let text = format!(
+            "name = \"swarm\"\n[world]\nbounds = [[0.0, 0.0], [{side}, {side}]]\ndt = 0.01\n\
+             duration = {duration}\nseed = {seed}\n[robots]\nradius = 0.5\nsafe_distance = 2.0\n\
+             sensing_range = 4.0\nmax_speed = 3.0\n[robots.random]\ncount = {n}\n\
+             region = [[1.0, 1.0], [{}, {}]]\n[rendezvous]\npoint = [{c}, {c}]\n\
+             [controller]\nkind = \"modified-nsb\"\ncirculation = \"clockwise\"\n\
+             [[obstacles]]\nkind = \"circle\"\ncenter = [{q}, {q}]\nradius = 3.0\n",
+            side - 1.0,
+            side - 1.0
+        );
+        Scenario::parse(&text, Path::new("swarm.toml"), &Overrides::default()).unwrap()
+    }
+
+    /// Spreading the work over threads changes nothing in the trajectory: a shipped scenario
+    /// put on the pool in chunks of 2 robots, and a swarm large enough for the default chunks.
+    #[test]
+    fn the_digest_is_the_same_with_one_and_two_threads() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let fig7 = Scenario::load(
+            &root.join("fig7-modified-swarm.toml"),
+            &Overrides {
+                duration: Some(20.0),
+                ..Overrides::default()
+            },
+        )
+        .unwrap();
+        let one = digest(&fig7, Workers::serial());
+        let two = digest(&fig7, Workers::new(2).unwrap().with_chunk(2));
+        assert_eq!((one.1, two.1), (1, 2));
+        assert_eq!(one.0, two.0, "fig7 over 2 threads");
+        let big = swarm(3_000, 3, 1.0);
+        let one = digest(&big, Workers::serial());
+        let two = digest(&big, Workers::new(2).unwrap());
+        assert_eq!(one.0, two.0, "3,000 robots over 2 threads");
+    }
 }

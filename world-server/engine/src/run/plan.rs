@@ -5,6 +5,7 @@
 use crate::scenario::Scenario;
 use crate::sim::settling::StopWhen;
 use crate::transport::{ProcessOptions, ZenohOptions};
+use crate::workers::Workers;
 use recorder::RecordOptions;
 use serde::Serialize;
 use shared_types::services::RunId;
@@ -118,6 +119,9 @@ pub struct RunPlan {
     pub stop: Option<Arc<AtomicBool>>,
     /// End early once the swarm reached consensus or settled (deterministic).
     pub stop_when: StopWhen,
+    /// The threads sensing, the in-process agents and integration are spread over
+    /// (`--threads`; the trajectory does not depend on it).
+    pub workers: Workers,
 }
 
 impl RunPlan {
@@ -133,6 +137,7 @@ impl RunPlan {
             quiet: true,
             stop: None,
             stop_when: StopWhen::Never,
+            workers: Workers::serial(),
         }
     }
 

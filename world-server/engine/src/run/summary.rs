@@ -172,6 +172,9 @@ pub struct RunSummary {
     pub outcome: Outcome,
     /// What could end the run early: `never` (runs its duration), `consensus`, `settled`.
     pub stop_when: StopWhen,
+    /// Threads the in-process work (sensing, in-process agents, integration) was spread
+    /// over (`--threads`); 1 when it all ran on the tick loop's thread.
+    pub threads: usize,
 }
 
 impl RunSummary {
@@ -252,6 +255,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         // Classified once the observers filled in settling and contacts (`run_with_link`).
         outcome: Outcome::Slow,
         stop_when: plan.stop_when,
+        threads: plan.workers.threads(),
     }
 }
 

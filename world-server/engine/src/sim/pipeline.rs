@@ -21,6 +21,7 @@ use super::world::{Applied, WorldState, validate_command};
 use crate::geometry::ObstacleMap;
 use crate::scenario::Scenario;
 use crate::transport::{AgentLink, LinkError, LinkEvent};
+use crate::workers::Workers;
 use shared_types::{Command, Point2, Sensing};
 
 /// Runs with at most this many robots get the exact smallest pair distance when no pair
@@ -55,6 +56,8 @@ pub struct Simulation<'s> {
     velocities: Vec<Point2>,
     steps: Vec<RobotStep>,
     events: Vec<LinkEvent>,
+    /// The threads sensing and integration are spread over (the results do not depend on it).
+    workers: Workers,
 }
 
 impl<'s> Simulation<'s> {
@@ -83,7 +86,15 @@ impl<'s> Simulation<'s> {
             velocities: vec![Point2::ZERO; n],
             steps: vec![RobotStep::IDLE; n],
             events: Vec::new(),
+            workers: Workers::serial(),
         }
+    }
+
+    /// Spreads sensing and integration over `workers` (the trajectory is the same).
+    pub fn with_workers(mut self, workers: Workers) -> Self {
+        self.sensor.set_workers(workers.clone());
+        self.workers = workers;
+        self
     }
 
     /// Ticks stepped so far.
@@ -196,7 +207,8 @@ impl<'s> Simulation<'s> {
 
     fn integrate(&mut self) {
         let sc = self.scenario;
-        self.world.step(&self.velocities, sc.dt, sc.robot.max_speed);
+        self.world
+            .step_on(&self.workers, &self.velocities, sc.dt, sc.robot.max_speed);
         // Observers see what the world integrated, after saturation.
         for (step, v) in self.steps.iter_mut().zip(&self.world.velocities) {
             step.velocity = *v;

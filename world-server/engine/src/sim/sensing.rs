@@ -10,6 +10,8 @@
 use crate::geometry::ObstacleMap;
 use crate::scenario::RobotSpec;
 use crate::sim::grid::Grid;
+use crate::workers::Workers;
+use rayon::prelude::*;
 use shared_types::{MAX_NEIGHBOURS, Point2, SensedObstacle, Sensing};
 
 /// Ground-truth facts of one tick, gathered while sensing.
@@ -26,6 +28,27 @@ pub struct Frame {
 pub struct Sensor {
     grid: Grid,
     spec: RobotSpec,
+    workers: Workers,
+    /// One per chunk of robots: what that chunk found, merged in chunk order.
+    parts: Vec<Part>,
+}
+
+/// The tick's pair facts one chunk of robots found (buffers reused tick after tick).
+#[derive(Debug, Default)]
+struct Part {
+    min_robot_distance: f64,
+    contacts: Vec<(u32, u32)>,
+}
+
+/// What every robot's sensing is computed from: read-only, shared by the chunks.
+struct Truth<'a> {
+    grid: &'a Grid,
+    spec: RobotSpec,
+    positions: &'a [Point2],
+    velocities: &'a [Point2],
+    map: &'a ObstacleMap,
+    tick: u64,
+    sim_time: f64,
 }
 
 impl Sensor {
@@ -35,7 +58,14 @@ impl Sensor {
         Self {
             grid: Grid::new(bounds, cell),
             spec,
+            workers: Workers::serial(),
+            parts: Vec::new(),
         }
+    }
+
+    /// Senses chunks of robots on `workers`' threads (the results do not depend on it).
+    pub fn set_workers(&mut self, workers: Workers) {
+        self.workers = workers;
     }
 
     /// Fills `out[i]` with robot `i`'s sensing for `tick` and `frame` with the tick's facts.
@@ -51,35 +81,79 @@ impl Sensor {
         out: &mut [Sensing],
         frame: &mut Frame,
     ) {
+        let n = positions.len();
+        self.grid.rebuild(positions);
+        frame.obstacle_distance.clear();
+        frame.obstacle_distance.resize(n, f64::INFINITY);
+        let truth = Truth {
+            grid: &self.grid,
+            spec: self.spec,
+            positions,
+            velocities,
+            map,
+            tick,
+            sim_time,
+        };
+        let dist = &mut frame.obstacle_distance[..];
+        let out = &mut out[..n];
+        match self.workers.pool_for(n) {
+            None => {
+                self.parts.resize_with(1, Part::default);
+                truth.sense_chunk(0, out, dist, &mut self.parts[0]);
+            }
+            Some(pool) => {
+                let chunk = self.workers.chunk();
+                self.parts.resize_with(n.div_ceil(chunk), Part::default);
+                let parts = &mut self.parts;
+                pool.install(|| {
+                    out.par_chunks_mut(chunk)
+                        .zip(dist.par_chunks_mut(chunk))
+                        .zip(parts.par_iter_mut())
+                        .enumerate()
+                        .for_each(|(c, ((o, d), part))| truth.sense_chunk(c * chunk, o, d, part));
+                });
+            }
+        }
+        frame.contacts.clear();
+        frame.min_robot_distance = f64::INFINITY;
+        for part in &self.parts {
+            frame.min_robot_distance = frame.min_robot_distance.min(part.min_robot_distance);
+            frame.contacts.extend_from_slice(&part.contacts);
+        }
+        frame.contacts.sort_unstable();
+    }
+}
+
+impl Truth<'_> {
+    /// Robots `start..start + out.len()`: their sensing into `out`, their obstacle distances
+    /// into `dist`, and the pairs they are the lower id of into `part`.
+    fn sense_chunk(&self, start: usize, out: &mut [Sensing], dist: &mut [f64], part: &mut Part) {
         let range = self.spec.sensing_range;
         let contact = 2.0 * self.spec.radius;
         let pair_limit = self.grid.cell_size();
-        self.grid.rebuild(positions);
-        frame.obstacle_distance.clear();
-        frame.contacts.clear();
-        frame.min_robot_distance = f64::INFINITY;
-
-        for (i, (&x, s)) in positions.iter().zip(out.iter_mut()).enumerate() {
+        let positions = self.positions;
+        part.contacts.clear();
+        part.min_robot_distance = f64::INFINITY;
+        for (k, (s, d)) in out.iter_mut().zip(dist.iter_mut()).enumerate() {
+            let i = start + k;
+            let x = positions[i];
             *s = Sensing {
-                tick,
-                sim_time,
+                tick: self.tick,
+                sim_time: self.sim_time,
                 robot_id: i as u32,
                 position: x,
                 ..Sensing::default()
             };
-            match map.nearest_within(x, f64::INFINITY) {
-                Some(n) => {
-                    frame.obstacle_distance.push(n.distance);
-                    if n.distance <= range {
-                        s.has_obstacle = 1;
-                        s.obstacle = SensedObstacle {
-                            point: n.point,
-                            normal: n.normal,
-                            distance: n.distance,
-                        };
-                    }
+            if let Some(n) = self.map.nearest_within(x, f64::INFINITY) {
+                *d = n.distance;
+                if n.distance <= range {
+                    s.has_obstacle = 1;
+                    s.obstacle = SensedObstacle {
+                        point: n.point,
+                        normal: n.normal,
+                        distance: n.distance,
+                    };
                 }
-                None => frame.obstacle_distance.push(f64::INFINITY),
             }
 
             // Nearest neighbours, kept sorted by (distance, id) in a fixed-size array.
@@ -91,9 +165,9 @@ impl Sensor {
                 }
                 let d = x.distance(positions[j as usize]);
                 if (j as usize) > i && d < pair_limit {
-                    frame.min_robot_distance = frame.min_robot_distance.min(d);
+                    part.min_robot_distance = part.min_robot_distance.min(d);
                     if d < contact {
-                        frame.contacts.push((i as u32, j));
+                        part.contacts.push((i as u32, j));
                     }
                 }
                 if d > range {
@@ -112,11 +186,10 @@ impl Sensor {
             });
             for (k, &(_, j)) in near[..count].iter().enumerate() {
                 s.neighbours[k] = positions[j as usize];
-                s.neighbour_velocities[k] = velocities[j as usize];
+                s.neighbour_velocities[k] = self.velocities[j as usize];
             }
             s.neighbour_count = count as u32;
         }
-        frame.contacts.sort_unstable();
     }
 }
 

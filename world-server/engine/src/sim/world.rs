@@ -1,5 +1,7 @@
 //! The ground truth: robot positions as single integrators, stepped by the agents' commands.
 
+use crate::workers::Workers;
+use rayon::prelude::*;
 use shared_types::{Command, Mode, Point2};
 
 /// What the world made of one robot's command for one tick.
@@ -67,16 +69,30 @@ impl WorldState {
     /// One tick: `x += dt * sat(v, max_speed)` for every robot. A function of the state and
     /// the (already validated, finite) velocities only.
     pub fn step(&mut self, velocities: &[Point2], dt: f64, max_speed: f64) {
-        for ((x, applied), v) in self
-            .positions
-            .iter_mut()
-            .zip(self.velocities.iter_mut())
-            .zip(velocities)
-        {
-            let v = saturate(*v, max_speed);
-            x.x += dt * v.x;
-            x.y += dt * v.y;
-            *applied = v;
+        self.step_on(&Workers::serial(), velocities, dt, max_speed);
+    }
+
+    /// [`step`](Self::step) with chunks of robots on `workers`' threads: each robot's
+    /// integration is its own, so the result is the same.
+    pub fn step_on(&mut self, workers: &Workers, velocities: &[Point2], dt: f64, max_speed: f64) {
+        let step = |(x, applied): (&mut [Point2], &mut [Point2]), v: &[Point2]| {
+            for ((x, applied), v) in x.iter_mut().zip(applied.iter_mut()).zip(v) {
+                let v = saturate(*v, max_speed);
+                x.x += dt * v.x;
+                x.y += dt * v.y;
+                *applied = v;
+            }
+        };
+        let (x, applied) = (&mut self.positions[..], &mut self.velocities[..]);
+        match workers.pool_for(x.len()) {
+            None => step((x, applied), velocities),
+            Some(pool) => pool.install(|| {
+                let chunk = workers.chunk();
+                x.par_chunks_mut(chunk)
+                    .zip(applied.par_chunks_mut(chunk))
+                    .zip(velocities.par_chunks(chunk))
+                    .for_each(|(xa, v)| step(xa, v));
+            }),
         }
         self.tick += 1;
     }

@@ -1,17 +1,27 @@
-//! Agents run inside the world server, one after another, each given only its own sensing.
+//! Agents run inside the world server, each given only its own sensing: one after another,
+//! or in chunks of robots on the run's worker threads (each agent's step is its own, and its
+//! command goes to its own slot, so the commands are the same).
 
 use super::{AgentLink, LinkError};
+use crate::workers::Workers;
+use rayon::prelude::*;
 use robot_agent::Agent;
 use shared_types::{AgentConfig, Command, Sensing};
 
 pub struct InProcess {
     agents: Vec<Agent>,
+    workers: Workers,
 }
 
 impl InProcess {
     pub fn new(configs: &[AgentConfig]) -> Self {
+        Self::with_workers(configs, Workers::serial())
+    }
+
+    pub fn with_workers(configs: &[AgentConfig], workers: Workers) -> Self {
         Self {
             agents: configs.iter().copied().map(Agent::new).collect(),
+            workers,
         }
     }
 }
@@ -22,8 +32,25 @@ impl AgentLink for InProcess {
         sensing: &[Sensing],
         commands: &mut [Option<Command>],
     ) -> Result<(), LinkError> {
-        for ((agent, s), c) in self.agents.iter_mut().zip(sensing).zip(commands.iter_mut()) {
+        let step = |((agent, s), c): ((&mut Agent, &Sensing), &mut Option<Command>)| {
             *c = Some(agent.step(s));
+        };
+        let agents = &mut self.agents;
+        let chunk = self.workers.chunk();
+        match self.workers.pool_for(agents.len()) {
+            None => agents
+                .iter_mut()
+                .zip(sensing)
+                .zip(commands.iter_mut())
+                .for_each(step),
+            Some(pool) => pool.install(|| {
+                agents
+                    .par_iter_mut()
+                    .zip(sensing.par_iter())
+                    .zip(commands.par_iter_mut())
+                    .with_min_len(chunk)
+                    .for_each(step)
+            }),
         }
         Ok(())
     }
