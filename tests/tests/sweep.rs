@@ -13,7 +13,7 @@ fn a_tiny_sweep_writes_runs_and_plots() {
         "nsb,modified-nsb:clockwise",
         "--seeds",
         "1..2",
-        "--delay-ticks",
+        "--sensing-delay-ticks",
         "0,5",
         "--noise",
         "0,0.1",
@@ -33,7 +33,7 @@ fn a_tiny_sweep_writes_runs_and_plots() {
         [
             "controller",
             "seed",
-            "delay_ticks",
+            "sensing_delay_ticks",
             "drop",
             "noise",
             "sensing_range"
@@ -60,7 +60,7 @@ fn a_tiny_sweep_writes_runs_and_plots() {
             r[col("faults.noise")].parse::<f64>().unwrap(),
             r[col("noise")].parse::<f64>().unwrap()
         );
-        assert_eq!(r[col("faults.sensing_delay_ticks")], r[col("delay_ticks")]);
+        assert_eq!(r[col("faults.sensing_delay_ticks")], r[col("sensing_delay_ticks")]);
         if r[col("noise")] == "0" {
             let twin = rows
                 .iter()
@@ -75,7 +75,7 @@ fn a_tiny_sweep_writes_runs_and_plots() {
     );
     assert_eq!(rows.iter().filter(|r| r[0] == "nsb").count(), 8);
     for plot in [
-        "all-in-vs-delay_ticks.svg",
+        "all-in-vs-sensing_delay_ticks.svg",
         "all-in-vs-noise.svg",
         "time-to-consensus.svg",
     ] {

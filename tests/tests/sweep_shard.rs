@@ -140,7 +140,7 @@ fn three_shards_merged_give_the_unsharded_sweep() {
         assert_eq!(line, shard_rows[k % 3][k / 3], "point {k}");
     }
     for plot in [
-        "all-in-vs-delay_ticks.svg",
+        "all-in-vs-sensing_delay_ticks.svg",
         "all-in-vs-noise.svg",
         "time-to-consensus.svg",
     ] {

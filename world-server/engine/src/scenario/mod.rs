@@ -5,6 +5,7 @@
 
 mod error;
 pub(crate) mod fault_fields;
+mod fault_kinds;
 mod fault_spec;
 mod placement;
 pub mod raw;
@@ -12,6 +13,7 @@ mod validate;
 mod value;
 
 pub use error::ScenarioError;
+pub use fault_kinds::{DelayDistribution, LossChain, OnCommandLoss, Reorder};
 pub use fault_spec::FaultSpec;
 pub use placement::MAX_TRIES_PER_ROBOT;
 pub use raw::RawScenario;

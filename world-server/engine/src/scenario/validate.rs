@@ -15,6 +15,8 @@ type R<T> = Result<T, ScenarioError>;
 
 /// The longest sensing or command delay a fault may ask for.
 const MAX_DELAY_TICKS: u32 = 100_000;
+/// Jitter bound: a jittered delay is clamped at mean + 10 jitter, kept in memory per robot.
+const MAX_JITTER_TICKS: f64 = 1_000.0;
 
 struct Checker<'a, 'b> {
     loc: &'a Locator<'b>,
@@ -450,12 +452,121 @@ fn fault_fields(
     };
     non_negative("extra_delay_ms", f.extra_delay_ms, &mut s.extra_delay_ms)?;
     non_negative("noise", f.noise, &mut s.noise)?;
-    if let Some(v) = f.drop {
-        if !(0.0..=1.0).contains(&v) {
-            return Err(c.err(&field("drop"), format!("is a probability: 0 to 1, got {v}")));
+    non_negative(
+        "command_timeout_ms",
+        f.command_timeout_ms,
+        &mut s.command_timeout_ms,
+    )?;
+    let jitter = |name: &str, v: Option<f64>, to: &mut f64| match v {
+        Some(v) if !(v.is_finite() && (0.0..=MAX_JITTER_TICKS).contains(&v)) => Err(c.err(
+            &field(name),
+            format!("must be a number from 0 to {MAX_JITTER_TICKS}, got {v}"),
+        )),
+        Some(v) => {
+            *to = v;
+            Ok(())
         }
-        s.drop = v;
+        None => Ok(()),
+    };
+    jitter(
+        "sensing_jitter_ticks",
+        f.sensing_jitter_ticks,
+        &mut s.sensing_jitter_ticks,
+    )?;
+    jitter(
+        "command_jitter_ticks",
+        f.command_jitter_ticks,
+        &mut s.command_jitter_ticks,
+    )?;
+    let probability = |name: &str, v: Option<f64>, to: &mut f64| match v {
+        Some(v) if !(0.0..=1.0).contains(&v) => {
+            Err(c.err(&field(name), format!("is a probability: 0 to 1, got {v}")))
+        }
+        Some(v) => {
+            *to = v;
+            Ok(())
+        }
+        None => Ok(()),
+    };
+    for (name, v, to) in [
+        ("drop", f.drop, &mut s.drop),
+        ("command_ge_p", f.command_ge_p, &mut s.command_ge_p),
+        ("command_ge_r", f.command_ge_r, &mut s.command_ge_r),
+        (
+            "command_ge_loss_bad",
+            f.command_ge_loss_bad,
+            &mut s.command_ge_loss_bad,
+        ),
+        (
+            "command_ge_loss_good",
+            f.command_ge_loss_good,
+            &mut s.command_ge_loss_good,
+        ),
+        ("sensing_loss", f.sensing_loss, &mut s.sensing_loss),
+        ("sensing_ge_p", f.sensing_ge_p, &mut s.sensing_ge_p),
+        ("sensing_ge_r", f.sensing_ge_r, &mut s.sensing_ge_r),
+        (
+            "sensing_ge_loss_bad",
+            f.sensing_ge_loss_bad,
+            &mut s.sensing_ge_loss_bad,
+        ),
+        (
+            "sensing_ge_loss_good",
+            f.sensing_ge_loss_good,
+            &mut s.sensing_ge_loss_good,
+        ),
+        ("neighbour_miss", f.neighbour_miss, &mut s.neighbour_miss),
+        ("obstacle_miss", f.obstacle_miss, &mut s.obstacle_miss),
+    ] {
+        probability(name, v, to)?;
     }
+    // A correlation of 1 would freeze the first draw for the whole run.
+    for (name, v, to) in [
+        (
+            "sensing_delay_correlation",
+            f.sensing_delay_correlation,
+            &mut s.sensing_delay_correlation,
+        ),
+        (
+            "command_delay_correlation",
+            f.command_delay_correlation,
+            &mut s.command_delay_correlation,
+        ),
+        (
+            "drop_correlation",
+            f.drop_correlation,
+            &mut s.drop_correlation,
+        ),
+        (
+            "sensing_loss_correlation",
+            f.sensing_loss_correlation,
+            &mut s.sensing_loss_correlation,
+        ),
+    ] {
+        match v {
+            Some(v) if !(0.0..1.0).contains(&v) => {
+                return Err(c.err(
+                    &field(name),
+                    format!("is a correlation: at least 0 and below 1, got {v}"),
+                ));
+            }
+            Some(v) => *to = v,
+            None => {}
+        }
+    }
+    if let Some(v) = f.sensing_delay_distribution {
+        s.sensing_delay_distribution = v;
+    }
+    if let Some(v) = f.command_delay_distribution {
+        s.command_delay_distribution = v;
+    }
+    if let Some(v) = f.reorder {
+        s.reorder = v;
+    }
+    if let Some(v) = f.on_command_loss {
+        s.on_command_loss = v;
+    }
+    loss_models(c, &field, &s)?;
     if let Some(v) = f.sensing_range {
         // A fault can only narrow what the world senses.
         if !(v.is_finite() && v >= d && v <= range) {
@@ -467,6 +578,36 @@ fn fault_fields(
         s.sensing_range = Some(v);
     }
     Ok(s)
+}
+
+/// At most one loss model per channel, and a Gilbert-Elliott chain that can leave its bad state.
+fn loss_models(c: &Checker<'_, '_>, field: &dyn Fn(&str) -> String, s: &FaultSpec) -> R<()> {
+    for (rate, p, r, prefix) in [
+        (("drop", s.drop), s.command_ge_p, s.command_ge_r, "command"),
+        (
+            ("sensing_loss", s.sensing_loss),
+            s.sensing_ge_p,
+            s.sensing_ge_r,
+            "sensing",
+        ),
+    ] {
+        if p > 0.0 && rate.1 > 0.0 {
+            return Err(c.err(
+                &field(&format!("{prefix}_ge_p")),
+                format!(
+                    "one loss model at a time: `{}` is {} too; set one of them to 0",
+                    rate.0, rate.1
+                ),
+            ));
+        }
+        if p > 0.0 && r == 0.0 {
+            return Err(c.err(
+                &field(&format!("{prefix}_ge_r")),
+                format!("must be above 0 when {prefix}_ge_p is set (netem's gemodel r), or the first burst never ends"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Resolves `[faults]` and the fault flags into one spec per robot.

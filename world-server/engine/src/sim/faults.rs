@@ -1,15 +1,122 @@
 //! Fault injection for decentralisation and latency experiments: sensing and command delays
-//! in ticks, extra wall-clock delay in realtime runs, dropped commands, Gaussian noise on
-//! sensed positions and per-robot sensing ranges. Noise and drops are drawn in the world
-//! server from per-robot streams of the scenario seed, so lockstep runs stay reproducible.
+//! in ticks (fixed, or drawn from a distribution with a correlation, with a reordering rule),
+//! extra wall-clock delay in realtime runs, lost sensing and commands (independent with a
+//! correlation, or Gilbert-Elliott bursts), holding the last command under a watchdog,
+//! Gaussian noise on sensed positions, detection misses and per-robot sensing ranges. Every
+//! draw is made in the world server from per-robot streams of the scenario seed, so lockstep
+//! runs stay reproducible and agree across transports. A robot whose faults are all fixed
+//! delays, independent drops and noise goes through the delay lines of old, draw for draw.
 
+use super::channel::Channel;
+use super::fault_models::{DelayProcess, LossProcess};
 use crate::rng::SplitMix64;
+use crate::scenario::OnCommandLoss;
 use shared_types::{MAX_NEIGHBOURS, Point2, Sensing};
 
 pub use crate::scenario::FaultSpec;
 
 const NOISE_STREAM: u64 = 0x6e6f_6973_6500_0000;
 const DROP_STREAM: u64 = 0x6472_6f70_0000_0000;
+const SENSING_DELAY_STREAM: u64 = 0x7364_656c_6179_0000;
+const COMMAND_DELAY_STREAM: u64 = 0x6364_656c_6179_0000;
+const SENSING_LOSS_STREAM: u64 = 0x736c_6f73_7300_0000;
+const MISS_STREAM: u64 = 0x6d69_7373_0000_0000;
+
+/// A robot's sensing link when its sensing is jittered or lost.
+struct SensingLink {
+    channel: Channel<Sensing>,
+    delay: DelayProcess,
+    loss: Option<LossProcess>,
+    /// What the robot gets before anything has arrived: the first sensing (as a fixed delay
+    /// line gives it).
+    first: Option<Sensing>,
+}
+
+impl SensingLink {
+    fn new(spec: &FaultSpec, seed: u64, i: u64) -> Self {
+        let delay = DelayProcess::new(
+            spec.sensing_delay_ticks,
+            spec.sensing_jitter_ticks,
+            spec.sensing_delay_correlation,
+            spec.sensing_delay_distribution,
+            SplitMix64::stream(seed, SENSING_DELAY_STREAM ^ i),
+        );
+        Self {
+            channel: Channel::new(delay.max_ticks(), spec.reorder),
+            loss: spec
+                .sensing_loss()
+                .map(|c| LossProcess::new(c, SplitMix64::stream(seed, SENSING_LOSS_STREAM ^ i))),
+            delay,
+            first: None,
+        }
+    }
+
+    fn deliver(&mut self, tick: u64, s: Sensing) -> Sensing {
+        let first = *self.first.get_or_insert(s);
+        let delay = self.delay.next_ticks();
+        let lost = self.loss.as_mut().is_some_and(LossProcess::lost);
+        self.channel
+            .step(tick, s, (!lost).then_some(delay))
+            .map_or(first, |r| r.msg)
+    }
+}
+
+/// A robot's command link when its commands are jittered, lost in bursts or held.
+struct CommandLink {
+    channel: Channel<Option<Point2>>,
+    delay: DelayProcess,
+    loss: Option<LossProcess>,
+    hold: OnCommandLoss,
+    /// `hold-last`: ticks a command is held after the last fresh one.
+    timeout_ticks: u64,
+    last_fresh: Option<u64>,
+}
+
+impl CommandLink {
+    fn new(spec: &FaultSpec, seed: u64, i: u64, dt: f64) -> Self {
+        let delay = DelayProcess::new(
+            spec.command_delay_ticks,
+            spec.command_jitter_ticks,
+            spec.command_delay_correlation,
+            spec.command_delay_distribution,
+            SplitMix64::stream(seed, COMMAND_DELAY_STREAM ^ i),
+        );
+        Self {
+            channel: Channel::new(delay.max_ticks(), spec.reorder),
+            loss: spec
+                .command_loss()
+                .map(|c| LossProcess::new(c, SplitMix64::stream(seed, DROP_STREAM ^ i))),
+            delay,
+            hold: spec.on_command_loss,
+            timeout_ticks: (spec.command_timeout_ms / 1000.0 / dt + 1e-9).floor() as u64,
+            last_fresh: None,
+        }
+    }
+
+    /// The velocity to move with at `tick`; counts a lost command in `dropped`.
+    fn apply(&mut self, tick: u64, v: Option<Point2>, dropped: &mut u64) -> Option<Point2> {
+        let delay = self.delay.next_ticks();
+        let lost = self.loss.as_mut().is_some_and(LossProcess::lost);
+        if lost && v.is_some() {
+            *dropped += 1;
+        }
+        match self.channel.step(tick, v, (!lost).then_some(delay)) {
+            Some(r) if r.fresh => {
+                self.last_fresh = Some(tick);
+                r.msg
+            }
+            Some(r)
+                if self.hold == OnCommandLoss::HoldLast
+                    && self
+                        .last_fresh
+                        .is_some_and(|t| tick - t <= self.timeout_ticks) =>
+            {
+                r.msg
+            }
+            _ => None,
+        }
+    }
+}
 
 /// Applies the faults of every robot, tick by tick. Without faults it is a no-op.
 pub struct Injector {
@@ -20,12 +127,16 @@ pub struct Injector {
     history: Vec<Vec<Sensing>>,
     /// Past velocities, `pending[k % depth][robot]`.
     pending: Vec<Vec<Option<Point2>>>,
+    sensing_links: Vec<Option<SensingLink>>,
+    command_links: Vec<Option<CommandLink>>,
+    misses: Vec<SplitMix64>,
     pub dropped: Vec<u64>,
     active: bool,
 }
 
 impl Injector {
-    pub fn new(specs: Vec<FaultSpec>, seed: u64) -> Self {
+    /// `dt`: the tick length, for the `hold-last` watchdog.
+    pub fn new(specs: Vec<FaultSpec>, seed: u64, dt: f64) -> Self {
         let n = specs.len();
         let active = specs.iter().any(|s| !s.is_none());
         // Ring depths: one slot more than the longest delay.
@@ -51,6 +162,25 @@ impl Injector {
             } else {
                 Vec::new()
             },
+            sensing_links: specs
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    s.sensing_is_jittered_or_lossy()
+                        .then(|| SensingLink::new(s, seed, i as u64))
+                })
+                .collect(),
+            command_links: specs
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    s.command_needs_channel()
+                        .then(|| CommandLink::new(s, seed, i as u64, dt))
+                })
+                .collect(),
+            misses: (0..n as u64)
+                .map(|i| SplitMix64::stream(seed, MISS_STREAM ^ i))
+                .collect(),
             dropped: vec![0; n],
             specs,
             active,
@@ -80,17 +210,24 @@ impl Injector {
             if let Some(r) = spec.sensing_range {
                 limit_range(&mut s, r);
             }
+            if spec.neighbour_miss > 0.0 || spec.obstacle_miss > 0.0 {
+                miss(&mut s, &spec, &mut self.misses[i]);
+            }
             if spec.noise > 0.0 {
                 perturb(&mut s, spec.noise, &mut self.noise[i]);
             }
-            self.history[slot][i] = s;
-        }
-        for (i, o) in out.iter_mut().enumerate() {
-            let delay = (self.specs[i].sensing_delay_ticks as u64).min(tick);
-            let mut s = self.history[((tick - delay) % depth) as usize][i];
-            s.tick = truth[i].tick;
-            s.sim_time = truth[i].sim_time;
-            *o = s;
+            let delivered = match &mut self.sensing_links[i] {
+                Some(link) => link.deliver(tick, s),
+                None => {
+                    self.history[slot][i] = s;
+                    let delay = (spec.sensing_delay_ticks as u64).min(tick);
+                    self.history[((tick - delay) % depth) as usize][i]
+                }
+            };
+            let o = &mut out[i];
+            *o = delivered;
+            o.tick = truth[i].tick;
+            o.sim_time = truth[i].sim_time;
         }
     }
 
@@ -100,6 +237,9 @@ impl Injector {
     pub fn command(&mut self, i: usize, tick: u64, v: Option<Point2>) -> Option<Point2> {
         if !self.active {
             return v;
+        }
+        if let Some(link) = &mut self.command_links[i] {
+            return link.apply(tick, v, &mut self.dropped[i]);
         }
         let spec = self.specs[i];
         // One draw per tick whatever happens, so streams stay aligned across variants.
@@ -132,6 +272,25 @@ fn limit_range(s: &mut Sensing, range: f64) {
         .take_while(|p| p.distance(x) <= range)
         .count();
     s.neighbour_count = keep as u32;
+}
+
+/// Detection misses: one draw for the obstacle point and one per neighbour slot every tick
+/// (a fixed count, so the stream does not depend on what is sensed).
+fn miss(s: &mut Sensing, spec: &FaultSpec, rng: &mut SplitMix64) {
+    if rng.next_f64() < spec.obstacle_miss {
+        s.has_obstacle = 0;
+    }
+    let n = (s.neighbour_count as usize).min(MAX_NEIGHBOURS);
+    let mut kept = 0;
+    for k in 0..MAX_NEIGHBOURS {
+        let seen = rng.next_f64() >= spec.neighbour_miss;
+        if k < n && seen {
+            s.neighbours[kept] = s.neighbours[k];
+            s.neighbour_velocities[kept] = s.neighbour_velocities[k];
+            kept += 1;
+        }
+    }
+    s.neighbour_count = kept as u32;
 }
 
 fn jitter(p: Point2, sigma: f64, rng: &mut SplitMix64) -> Point2 {
@@ -179,6 +338,7 @@ mod tests {
                 ..FaultSpec::default()
             }],
             1,
+            0.01,
         );
         let mut out = [Sensing::default()];
         for t in 0..5u64 {
@@ -196,6 +356,7 @@ mod tests {
                 ..FaultSpec::default()
             }],
             1,
+            0.01,
         );
         assert_eq!(inj.command(0, 0, Some(Point2::new(1.0, 0.0))), None);
         assert_eq!(
@@ -208,6 +369,7 @@ mod tests {
                 ..FaultSpec::default()
             }],
             1,
+            0.01,
         );
         for t in 0..10 {
             assert_eq!(all.command(0, t, Some(Point2::new(1.0, 0.0))), None);
@@ -219,6 +381,7 @@ mod tests {
                 ..FaultSpec::default()
             }],
             3,
+            0.01,
         );
         let kept = (0..2000)
             .filter(|&t| half.command(0, t, Some(Point2::ZERO)).is_some())
@@ -238,7 +401,7 @@ mod tests {
         s.neighbours[1] = Point2::new(7.0, 0.0);
         s.neighbour_count = 2;
         let run = |seed| {
-            let mut inj = Injector::new(vec![spec], seed);
+            let mut inj = Injector::new(vec![spec], seed, 0.01);
             let mut out = [Sensing::default()];
             inj.sensing(0, &[s], &mut out);
             out[0]
@@ -250,7 +413,114 @@ mod tests {
             1,
             "the robot 2.0 away is beyond range 1.0"
         );
-        let none = Injector::new(vec![FaultSpec::default()], 1);
+        let none = Injector::new(vec![FaultSpec::default()], 1, 0.01);
         assert!(!none.active());
+    }
+
+    fn spec(f: impl FnOnce(&mut FaultSpec)) -> FaultSpec {
+        let mut s = FaultSpec::default();
+        f(&mut s);
+        s
+    }
+
+    /// Hold-last keeps the last command through lost ones for `command_timeout_ms` (50 ms
+    /// at dt 0.01: 5 ticks), then stops; stop stands still at once.
+    #[test]
+    fn hold_last_holds_until_the_watchdog() {
+        let lossy = |hold| {
+            spec(|s| {
+                s.command_ge_p = 1.0; // bad from the first tick...
+                s.command_ge_r = 0.0; // ...for ever (validation refuses this; fine here)
+                s.command_ge_loss_bad = 1.0;
+                s.on_command_loss = hold;
+                s.command_timeout_ms = 50.0;
+            })
+        };
+        // Fresh at tick 0 only: a chain bad from tick 0 loses everything, so start clean.
+        let mut inj = Injector::new(vec![lossy(OnCommandLoss::HoldLast)], 1, 0.01);
+        inj.command_links[0].as_mut().unwrap().loss = None;
+        let v = Some(Point2::new(1.0, 0.0));
+        assert_eq!(inj.command(0, 0, v), v);
+        inj.command_links[0].as_mut().unwrap().loss = Some(LossProcess::new(
+            lossy(OnCommandLoss::HoldLast).command_loss().unwrap(),
+            SplitMix64::new(1),
+        ));
+        let held: Vec<bool> = (1..10)
+            .map(|t| inj.command(0, t, Some(Point2::ZERO)).is_some())
+            .collect();
+        assert_eq!(
+            held,
+            [true, true, true, true, true, false, false, false, false]
+        );
+        assert_eq!(inj.dropped[0], 9);
+        let mut stop = Injector::new(vec![lossy(OnCommandLoss::Stop)], 1, 0.01);
+        assert!((0..10).all(|t| stop.command(0, t, v).is_none()));
+    }
+
+    /// Through the injector: Gilbert-Elliott command loss (p 0.02, r 0.2: rate 0.0909, mean
+    /// burst 5) and jittered sensing delay (normal, 20 ticks, jitter 4) over 100,000 ticks.
+    #[test]
+    fn injector_applies_burst_loss_and_jittered_delay_as_stated() {
+        let f = spec(|s| {
+            s.command_ge_p = 0.02;
+            s.command_ge_r = 0.2;
+            s.sensing_delay_ticks = 20;
+            s.sensing_jitter_ticks = 4.0;
+            s.sensing_delay_distribution = crate::scenario::DelayDistribution::Normal;
+            s.reorder = crate::scenario::Reorder::Deliver;
+        });
+        let mut inj = Injector::new(vec![f], 5, 0.01);
+        let ticks = 100_000u64;
+        let mut lost = Vec::new();
+        let mut age = Vec::new();
+        let mut out = [Sensing::default()];
+        for t in 0..ticks {
+            lost.push(inj.command(0, t, Some(Point2::ZERO)).is_none());
+            inj.sensing(t, &[sensing(t, t as f64)], &mut out);
+            age.push(t as f64 - out[0].position.x);
+        }
+        let rate = lost.iter().filter(|&&l| l).count() as f64 / ticks as f64;
+        let bursts = lost.windows(2).filter(|w| w[0] && !w[1]).count() as f64;
+        let burst = lost.iter().filter(|&&l| l).count() as f64 / bursts;
+        assert!((rate - 0.02 / 0.22).abs() < 0.01, "rate {rate}");
+        assert!((burst - 5.0).abs() < 0.25, "burst {burst}");
+        assert_eq!(inj.dropped[0] as usize, lost.iter().filter(|&&l| l).count());
+        // The age of what the robot holds is not exactly the drawn delay (a tick without an
+        // arrival ages it, two arrivals keep the newer: the draws themselves are measured in
+        // `fault_models`), but it centres on the mean delay and spreads with the jitter.
+        let seen = &age[100..];
+        let mean = seen.iter().sum::<f64>() / seen.len() as f64;
+        let sd = (seen.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / seen.len() as f64).sqrt();
+        assert!((mean - 20.0).abs() < 1.0, "mean age {mean}");
+        assert!((2.0..5.0).contains(&sd), "age sd {sd}");
+    }
+
+    /// Misses: each neighbour kept with 1 - neighbour_miss, the obstacle with 1 - obstacle_miss.
+    #[test]
+    fn detection_misses_at_their_rates() {
+        let f = spec(|s| {
+            s.neighbour_miss = 0.25;
+            s.obstacle_miss = 0.1;
+        });
+        let mut inj = Injector::new(vec![f], 2, 0.01);
+        let mut s = sensing(0, 0.0);
+        s.neighbour_count = 4;
+        for k in 0..4 {
+            s.neighbours[k] = Point2::new(k as f64 + 1.0, 0.0);
+        }
+        s.has_obstacle = 1;
+        let mut out = [Sensing::default()];
+        let (mut seen, mut obstacle) = (0u64, 0u64);
+        let ticks = 50_000;
+        for t in 0..ticks {
+            inj.sensing(t, &[s], &mut out);
+            seen += out[0].neighbour_count as u64;
+            obstacle += out[0].has_obstacle as u64;
+            let xs: Vec<f64> = out[0].neighbours().iter().map(|p| p.x).collect();
+            assert!(xs.windows(2).all(|w| w[0] < w[1]), "order kept");
+        }
+        let kept = seen as f64 / (4 * ticks) as f64;
+        assert!((kept - 0.75).abs() < 0.01, "{kept}");
+        assert!((obstacle as f64 / ticks as f64 - 0.9).abs() < 0.01);
     }
 }

@@ -2,8 +2,10 @@
 //! measured, tied together by the tick pipeline. Nothing here reads the wall clock for the
 //! physics.
 
+pub(crate) mod channel;
 pub mod classify;
 pub mod digest;
+pub mod fault_models;
 pub mod faults;
 pub(crate) mod grid;
 pub mod metrics;

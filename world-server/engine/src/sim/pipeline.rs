@@ -72,7 +72,7 @@ impl<'s> Simulation<'s> {
                 scenario.rendezvous,
                 scenario.reach_radius,
             ),
-            faults: Injector::new(scenario.faults.clone(), scenario.seed),
+            faults: Injector::new(scenario.faults.clone(), scenario.seed, scenario.dt),
             realtime: realtime.then(|| RealtimeClock::new(n, scenario.dt)),
             sensed: positions.clone(),
             world: WorldState::new(positions),

@@ -71,14 +71,15 @@ macro_rules! fault_axes {
     };
     (@keep [$($kept:tt)*]
         #[doc = $doc:literal] $field:ident: $ty:ty
-            => [sweep $col:ident, column: $c:ident, plot: $p:ident]; $($rest:tt)*) => {
-        fault_axes!(@keep [$($kept)* [$doc, $field, $ty, $col, $c, $p]] $($rest)*);
+            => [sweep $col:ident $(| $alias:literal)?, column: $c:ident, plot: $p:ident];
+            $($rest:tt)*) => {
+        fault_axes!(@keep [$($kept)* [$doc, $field, $ty, $col, [$($alias)?], $c, $p]] $($rest)*);
     };
     (@keep [$($kept:tt)*]
         #[doc = $doc:literal] $field:ident: $ty:ty => [no sweep]; $($rest:tt)*) => {
         fault_axes!(@keep [$($kept)*] $($rest)*);
     };
-    (@keep [$([$doc:literal, $field:ident, $ty:ty, $col:ident, $c:ident, $p:ident])*]) => {
+    (@keep [$([$doc:literal, $field:ident, $ty:ty, $col:ident, [$($alias:literal)?], $c:ident, $p:ident])*]) => {
         /// `sweep`'s fault flags: a list of values per sweepable fault.
         #[derive(clap::Args, Debug, Clone, Default)]
         pub struct FaultAxes {
@@ -86,7 +87,7 @@ macro_rules! fault_axes {
                 #[doc = $doc]
                 #[doc = ""]
                 #[doc = "A sweep axis: comma-separated values, each run with every combination of the other axes."]
-                #[arg(long, value_delimiter = ',')]
+                #[arg(long, value_delimiter = ',' $(, visible_alias = $alias)?)]
                 pub $col: Vec<$ty>,
             )*
         }
@@ -248,18 +249,44 @@ mod tests {
             [
                 "controller",
                 "seed",
-                "delay_ticks",
+                "sensing_delay_ticks",
+                "sensing_jitter_ticks",
+                "sensing_delay_correlation",
+                "sensing_delay_distribution",
                 "command_delay_ticks",
+                "command_jitter_ticks",
+                "command_delay_correlation",
+                "command_delay_distribution",
+                "reorder",
                 "drop",
+                "drop_correlation",
+                "command_ge_p",
+                "command_ge_r",
+                "command_ge_loss_bad",
+                "command_ge_loss_good",
+                "sensing_loss",
+                "sensing_loss_correlation",
+                "sensing_ge_p",
+                "sensing_ge_r",
+                "sensing_ge_loss_bad",
+                "sensing_ge_loss_good",
+                "on_command_loss",
+                "command_timeout_ms",
                 "noise",
-                "sensing_range"
+                "neighbour_miss",
+                "obstacle_miss",
+                "sensing_range",
             ]
         );
-        let shown: Vec<bool> = SweepSpec::default()
+        let shown: Vec<String> = SweepSpec::default()
             .axes()
-            .iter()
-            .map(AxisDef::has_column)
+            .into_iter()
+            .filter(AxisDef::has_column)
+            .map(|a| a.column)
             .collect();
-        assert_eq!(shown, [true, true, true, false, true, true, true]);
+        assert_eq!(
+            shown,
+            ["controller", "seed", "sensing_delay_ticks", "drop", "noise", "sensing_range"]
+        );
     }
 }
