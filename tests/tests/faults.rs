@@ -155,3 +155,76 @@ fn faults_are_applied_in_the_world_so_processes_agree() {
     assert_eq!(p["faults"]["noise"], 0.1);
     assert!(p["dropped_commands"].as_u64().unwrap() > 0);
 }
+
+/// The netem-grade faults (jittered normal sensing delay with reorder, Gilbert-Elliott
+/// command loss with hold-last, correlated sensing loss, detection misses) are drawn in the
+/// world server: a run with one agent process per robot gives the in-process digest.
+#[test]
+fn latency_and_loss_faults_agree_across_transports() {
+    let dir = Scratch::new("faults-netem-proc");
+    let out = dir.path("s.json");
+    let flags = [
+        ("--sensing-delay-ticks", "5"),
+        ("--sensing-jitter-ticks", "2"),
+        ("--sensing-delay-distribution", "normal"),
+        ("--reorder", "deliver"),
+        ("--command-ge-p", "0.0222"),
+        ("--command-ge-r", "0.2"),
+        ("--on-command-loss", "hold-last"),
+        ("--command-timeout-ms", "200"),
+        ("--sensing-loss", "0.1"),
+        ("--sensing-loss-correlation", "0.3"),
+        ("--neighbour-miss", "0.1"),
+        ("--obstacle-miss", "0.05"),
+    ];
+    let mut args = vec![
+        "run".to_string(),
+        scenario_path("sec7-comparison")
+            .to_str()
+            .unwrap()
+            .to_string(),
+        "--duration".into(),
+        "10".into(),
+    ];
+    for (f, v) in flags {
+        args.push(f.into());
+        args.push(v.into());
+    }
+    args.extend(["--no-record", "--quiet", "--summary"].map(String::from));
+    args.push(out.to_str().unwrap().into());
+    succeed(
+        tool("world-server")
+            .args(&args)
+            .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs")),
+    );
+    let p = read_json(&out);
+    let netem = Overrides {
+        duration: Some(10.0),
+        sensing_delay_ticks: Some(5),
+        sensing_jitter_ticks: Some(2.0),
+        sensing_delay_distribution: Some(rendezvous_engine::scenario::DelayDistribution::Normal),
+        reorder: Some(rendezvous_engine::scenario::Reorder::Deliver),
+        command_ge_p: Some(0.0222),
+        command_ge_r: Some(0.2),
+        on_command_loss: Some(rendezvous_engine::scenario::OnCommandLoss::HoldLast),
+        command_timeout_ms: Some(200.0),
+        sensing_loss: Some(0.1),
+        sensing_loss_correlation: Some(0.3),
+        neighbour_miss: Some(0.1),
+        obstacle_miss: Some(0.05),
+        ..Overrides::default()
+    };
+    let solo = run_in_process(&load("sec7-comparison", &netem));
+    assert_eq!(p["trajectory_digest"], solo.trajectory_digest.as_str());
+    assert_eq!(p["faults"]["on_command_loss"], "hold-last");
+    assert!(p["dropped_commands"].as_u64().unwrap() > 0);
+    let plain = run_in_process(&load(
+        "sec7-comparison",
+        &Overrides {
+            duration: Some(10.0),
+            sensing_delay_ticks: Some(5),
+            ..Overrides::default()
+        },
+    ));
+    assert_ne!(solo.trajectory_digest, plain.trajectory_digest);
+}

@@ -60,7 +60,10 @@ fn a_tiny_sweep_writes_runs_and_plots() {
             r[col("faults.noise")].parse::<f64>().unwrap(),
             r[col("noise")].parse::<f64>().unwrap()
         );
-        assert_eq!(r[col("faults.sensing_delay_ticks")], r[col("sensing_delay_ticks")]);
+        assert_eq!(
+            r[col("faults.sensing_delay_ticks")],
+            r[col("sensing_delay_ticks")]
+        );
         if r[col("noise")] == "0" {
             let twin = rows
                 .iter()

@@ -426,7 +426,35 @@ pub fn check(path: &Path) -> Result<u8, CliError> {
         s.seed
     );
     println!("  processes     {}", limit.describe(n));
+    print_losses(&s);
     Ok(0)
+}
+
+/// The long-run loss rate and mean burst length of every distinct loss model in the scenario,
+/// so the values given can be checked against the rate and bursts meant.
+fn print_losses(s: &Scenario) {
+    let mut seen = Vec::new();
+    for (i, f) in s.faults.iter().enumerate() {
+        for (what, chain) in [("command", f.command_loss()), ("sensing", f.sensing_loss())] {
+            let Some(c) = chain else { continue };
+            if seen.contains(&(what, c)) {
+                continue;
+            }
+            seen.push((what, c));
+            let burst = c
+                .mean_burst()
+                .map_or("-".to_string(), |b| format!("{b:.3}"));
+            println!(
+                "  {what:<7} loss  rate {:.4}, mean burst {burst} ticks (robot {i}{})",
+                c.loss_rate(),
+                if s.faults.len() > 1 {
+                    " and any alike"
+                } else {
+                    ""
+                }
+            );
+        }
+    }
 }
 
 /// How many agent processes one run may start here: the server's cap and what its

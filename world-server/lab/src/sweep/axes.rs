@@ -286,7 +286,14 @@ mod tests {
             .collect();
         assert_eq!(
             shown,
-            ["controller", "seed", "sensing_delay_ticks", "drop", "noise", "sensing_range"]
+            [
+                "controller",
+                "seed",
+                "sensing_delay_ticks",
+                "drop",
+                "noise",
+                "sensing_range"
+            ]
         );
     }
 }
