@@ -1,6 +1,7 @@
 //! The `orca` controller: the kind parses from a scenario, runs deterministically, and one
 //! robot-agent process per robot gives the in-process digest.
 
+use rendezvous_engine::run::summary::RunController;
 use rendezvous_engine::scenario::{Overrides, Scenario};
 use rendezvous_tests::{Scratch, load, run_in_process, scenario_path, succeed, tool};
 use shared_types::ControllerKind;
@@ -29,7 +30,7 @@ fn orca_brings_a_convoy_in_without_contact_and_repeats() {
     // Four robots in a line behind each other, no obstacle: ORCA's home ground.
     let sc = load("failure-frozen-convoy", &orca(40.0));
     let a = run_in_process(&sc);
-    assert_eq!(a.controller.0, ControllerKind::Orca);
+    assert_eq!(a.controller.0, RunController::Builtin(ControllerKind::Orca));
     assert!(a.all_reached, "reached {}/{}", a.reached, a.robots);
     assert_eq!(a.collisions.robot_robot + a.collisions.robot_obstacle, 0);
     assert_eq!(run_in_process(&sc).trajectory_digest, a.trajectory_digest);

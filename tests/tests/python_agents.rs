@@ -289,6 +289,9 @@ fn python_run(runs: &Runs, scenario: &str, run_id: &str, agent: &str, args: &[&s
     );
     let summary = summary.expect("summary written");
     assert_eq!(summary["agents"], "process");
+    // A user's controller is never credited to ours: `custom`, and the command verbatim.
+    assert_eq!(summary["controller"], "custom");
+    assert_eq!(summary["agent_cmd"], agent);
     assert_eq!(
         summary["missed_commands"], 0,
         "a python agent missed a tick"

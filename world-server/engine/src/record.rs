@@ -24,9 +24,11 @@ const RECORDER_CHECK: Duration = Duration::from_millis(200);
 /// unless `force`; without it the name is `runs/<scenario>-<controller>-<k>.mcap` with the
 /// first free k, and a run that finds its k taken when it finishes takes the next one, so
 /// two runs never write one file and nothing is overwritten.
+/// `controller` is the name the summary gives (`custom` under `--agent-cmd`).
 pub fn recording_target(
     explicit: Option<PathBuf>,
     s: &Scenario,
+    controller: &str,
     force: bool,
 ) -> Result<(PathBuf, Existing), String> {
     match explicit {
@@ -37,15 +39,15 @@ pub fn recording_target(
         )),
         Some(p) => Ok((p, Existing::Refuse)),
         None => Ok((
-            default_recording_path(Path::new(RUNS_FOLDER), s),
+            default_recording_path(Path::new(RUNS_FOLDER), &s.name, controller),
             Existing::Renumber,
         )),
     }
 }
 
 /// `<dir>/<scenario>-<controller>-<k>.mcap` with the first k whose file does not exist.
-pub fn default_recording_path(dir: &Path, s: &Scenario) -> PathBuf {
-    let base = dir.join(format!("{}-{}.mcap", s.name, s.controller.kind.name()));
+pub fn default_recording_path(dir: &Path, scenario: &str, controller: &str) -> PathBuf {
+    let base = dir.join(format!("{scenario}-{controller}.mcap"));
     (1..)
         .map(|k| numbered(&base, k))
         .find(|p| !p.exists())

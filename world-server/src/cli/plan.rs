@@ -5,6 +5,7 @@
 use super::CliError;
 use super::args::{ProcessArgs, RunArgs};
 use recorder::RecordOptions;
+use rendezvous_engine::run::summary::RunController;
 use rendezvous_engine::run::{
     Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Transport,
 };
@@ -98,9 +99,15 @@ fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, 
     if args.no_record {
         return Ok(None);
     }
-    let (path, existing) =
-        rendezvous_engine::record::recording_target(args.record.clone(), scenario, args.force)
-            .map_err(CliError::BadInput)?;
+    let controller =
+        RunController::new(scenario.controller.kind, args.process.agent_cmd.as_deref());
+    let (path, existing) = rendezvous_engine::record::recording_target(
+        args.record.clone(),
+        scenario,
+        controller.name(),
+        args.force,
+    )
+    .map_err(CliError::BadInput)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| {
             CliError::BadInput(format!(
@@ -257,6 +264,7 @@ fn process_plan(p: &ProcessArgs, n: usize, quiet: bool) -> Result<ProcessOptions
                     .unwrap_or_default(),
             )
             .collect(),
+        agent_cmd: p.agent_cmd.clone(),
     })
 }
 

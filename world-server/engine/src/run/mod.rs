@@ -52,6 +52,14 @@ pub enum RunError {
 }
 
 /// The run's settings for the recording's metadata.
+/// The recording's world, naming what moved the robots: `custom` and the `agent_cmd`
+/// setting under `--agent-cmd`, never the scenario's controller in its place.
+fn run_info(plan: &RunPlan) -> recorder::WorldInfo {
+    let mut info = world_info(&plan.scenario, settings(plan));
+    info.controller = plan.controller().name().into();
+    info
+}
+
 fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
     let sc = &plan.scenario;
     let mut m = BTreeMap::new();
@@ -64,6 +72,9 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
         m.insert("run_id".into(), run.to_string());
     }
     m.insert("version".into(), env!("CARGO_PKG_VERSION").into());
+    if let Some(cmd) = plan.agent_cmd() {
+        m.insert("agent_cmd".into(), cmd.into());
+    }
     if let Ok(f) = serde_json::to_string(&sc.fault_defaults) {
         m.insert("faults".into(), f);
     }
@@ -126,7 +137,7 @@ pub fn run_keeping_live(
 
 fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Finished, RunError> {
     let mut link = InProcess::new(&plan.scenario.agent_configs());
-    let info = || world_info(&plan.scenario, settings(plan));
+    let info = || run_info(plan);
     let live = start_live(plan, info())?;
     let mut rec = match &plan.record {
         Some(r) => {
@@ -174,7 +185,7 @@ fn run_with_agent_processes(
     let record = plan.record.as_ref();
     let spawn = record.map(|r| (r.path.as_path(), r.recorder_bin.as_path()));
     let options = record.map_or_else(RecordOptions::default, |r| r.options);
-    let info = world_info(&plan.scenario, settings(plan));
+    let info = run_info(plan);
     let live = start_live(plan, info.clone())?;
     let mut rec = ProcessRecording::start(run, &info, spawn, options, join_timeout)
         .map_err(RunError::Recorder)?;
@@ -308,4 +319,40 @@ fn observers<'a>(
     }
     o.add(ProgressObserver(progress));
     o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{Overrides, Scenario};
+    use std::path::Path;
+
+    fn fig6() -> Scenario {
+        let file =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/fig6-modified-single.toml");
+        Scenario::load(&file, &Overrides::default()).expect("a shipped scenario")
+    }
+
+    #[test]
+    fn an_agent_command_is_what_the_recording_and_summary_name() {
+        let mut plan = RunPlan::in_process(fig6());
+        let mut p = ProcessOptions::new(RunId::fresh(), "python3".into(), 1);
+        p.agent_cmd = Some("python3 myctl.py --gain 2".into());
+        plan.agents = Agents::Process(p);
+        assert_eq!(plan.controller(), summary::RunController::Custom);
+        let info = run_info(&plan);
+        assert_eq!(info.controller, "custom");
+        assert_eq!(
+            info.settings.get("agent_cmd").map(String::as_str),
+            Some("python3 myctl.py --gain 2")
+        );
+    }
+
+    #[test]
+    fn our_agents_are_named_by_the_scenarios_controller() {
+        let plan = RunPlan::in_process(fig6());
+        let info = run_info(&plan);
+        assert_eq!(info.controller, plan.scenario.controller.kind.name());
+        assert!(!info.settings.contains_key("agent_cmd"));
+    }
 }

@@ -2,6 +2,7 @@
 //! the scenario (see `cli::plan` for the resolution), then read by every consumer: the run
 //! loop, the transport's options, the recording's settings and the summary.
 
+use crate::run::summary::RunController;
 use crate::scenario::Scenario;
 use crate::sim::settling::StopWhen;
 use crate::transport::{ProcessOptions, ZenohOptions};
@@ -181,6 +182,20 @@ impl RunPlan {
     }
 
     /// The iceoryx2 run id (process runs).
+    /// `--agent-cmd` verbatim, when it started the agents.
+    pub fn agent_cmd(&self) -> Option<&str> {
+        match &self.agents {
+            Agents::Process(p) => p.agent_cmd.as_deref(),
+            Agents::Zenoh(z) if !z.external => z.process.agent_cmd.as_deref(),
+            Agents::Zenoh(_) | Agents::InProcess => None,
+        }
+    }
+
+    /// What moved the robots: the scenario's controller, or `custom` under `--agent-cmd`.
+    pub fn controller(&self) -> RunController {
+        RunController::new(self.scenario.controller.kind, self.agent_cmd())
+    }
+
     pub fn run_id(&self) -> Option<&RunId> {
         match &self.agents {
             Agents::Process(p) => Some(&p.run),

@@ -51,6 +51,39 @@ impl<T: ContractName> std::fmt::Display for Named<T> {
     }
 }
 
+/// What moved the robots: one of this project's controllers, or the program `--agent-cmd`
+/// started, whose law the server cannot know (the summary's `agent_cmd` names it). A run
+/// must never credit a user's controller to ours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunController {
+    Builtin(ControllerKind),
+    Custom,
+}
+
+impl RunController {
+    /// `kind` unless an agent command replaced our agents.
+    pub fn new(kind: ControllerKind, agent_cmd: Option<&str>) -> Self {
+        match agent_cmd {
+            Some(_) => RunController::Custom,
+            None => RunController::Builtin(kind),
+        }
+    }
+
+    /// The summary's `controller`: the controller's contract name, or `custom`.
+    pub fn name(self) -> &'static str {
+        match self {
+            RunController::Builtin(k) => k.name(),
+            RunController::Custom => "custom",
+        }
+    }
+}
+
+impl ContractName for RunController {
+    fn contract_name(self) -> &'static str {
+        self.name()
+    }
+}
+
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Collisions {
     pub robot_obstacle: u64,
@@ -113,7 +146,8 @@ pub struct StalenessSummary {
 pub struct RunSummary {
     pub format: &'static str,
     pub scenario: String,
-    pub controller: Named<ControllerKind>,
+    /// `custom` when `--agent-cmd` started the agents (see `agent_cmd`).
+    pub controller: Named<RunController>,
     pub agents: AgentsMode,
     pub mode: Timing,
     pub robots: usize,
@@ -133,6 +167,9 @@ pub struct RunSummary {
     pub per_robot: Vec<RobotSummary>,
     // Additions to the contract.
     pub circulation: Named<Circulation>,
+    /// `--agent-cmd` verbatim: the program that moved every robot (`null` for robot-agent
+    /// and in-process runs).
+    pub agent_cmd: Option<String>,
     pub seed: u64,
     pub dt: f64,
     pub rendezvous: [f64; 2],
@@ -210,7 +247,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
     RunSummary {
         format: FORMAT,
         scenario: sc.name.clone(),
-        controller: Named(sc.controller.kind),
+        controller: Named(plan.controller()),
         agents: plan.agents_mode(),
         mode: plan.timing,
         robots: sc.robot_count(),
@@ -230,6 +267,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         tick_latency_us: latency(&mut []),
         per_robot,
         circulation: Named(sc.controller.circulation),
+        agent_cmd: plan.agent_cmd().map(str::to_string),
         seed: sc.seed,
         dt: sc.dt,
         rendezvous: sc.rendezvous.into(),

@@ -48,6 +48,9 @@ pub struct ProcessOptions {
     /// Arguments for every agent, placed before `--run ID --id N` (the script and its
     /// options of `--agent-cmd`; `--echo` for the benchmark floor).
     pub agent_args: Vec<String>,
+    /// `--agent-cmd` as the user typed it, for the summary and the recording (the program
+    /// and `agent_args` are its words); `None` for robot-agent.
+    pub agent_cmd: Option<String>,
 }
 
 impl ProcessOptions {
@@ -63,6 +66,7 @@ impl ProcessOptions {
             lockstep: true,
             spawn_skip: Vec::new(),
             agent_args: Vec::new(),
+            agent_cmd: None,
         }
     }
 }

@@ -227,6 +227,7 @@ fn process_opts(spec: &BenchSpec, run: RunId, echo: bool, n: usize) -> ProcessOp
         } else {
             Vec::new()
         },
+        agent_cmd: None,
     }
 }
 
