@@ -114,12 +114,10 @@ pub struct BenchmarkArgs {
     /// With `--families`: seed of the map sets [default: 1].
     #[arg(long, requires = "families")]
     pub seed: Option<u64>,
-    /// Variants as `kind` or `kind:circulation`, comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "nsb,modified-nsb:paper,modified-nsb:clockwise,robust-nsb"
-    )]
+    /// Variants as `kind` or `kind:circulation`, comma-separated [default for a folder:
+    /// nsb,modified-nsb:paper,modified-nsb:clockwise,robust-nsb; with --families:
+    /// robust-nsb,modified-nsb,orca].
+    #[arg(long, value_delimiter = ',')]
     pub variants: Vec<String>,
     /// Simulated seconds per run [default: each map's duration].
     #[arg(long)]

@@ -197,7 +197,7 @@ pub fn benchmark(dir: &Path, args: &BenchmarkArgs) -> Result<u8, CliError> {
             dir.display()
         )));
     }
-    let variants = parse_variants(&args.variants)?;
+    let variants = parse_variants(&args.variants, MAP_VARIANTS)?;
     check_duration(args.duration)?;
     let maps = load_maps(dir).map_err(CliError::BadInput)?;
     let jobs = args.jobs.unwrap_or_else(default_jobs).max(1);
@@ -237,7 +237,7 @@ pub fn benchmark_families(args: &BenchmarkArgs) -> Result<u8, CliError> {
         families,
         count,
         seed,
-        variants: parse_variants(&args.variants)?,
+        variants: parse_variants(&args.variants, FAMILY_VARIANTS)?,
         duration: args.duration,
         jobs: args.jobs.unwrap_or_else(default_jobs).max(1),
         progress: !args.quiet,
@@ -257,7 +257,25 @@ pub fn benchmark_families(args: &BenchmarkArgs) -> Result<u8, CliError> {
     Ok(0)
 }
 
-fn parse_variants(names: &[String]) -> Result<Vec<rendezvous_lab::benchmark::Variant>, CliError> {
+/// The map benchmark's variants when `--variants` is not given (the paper's baselines).
+const MAP_VARIANTS: &[&str] = &[
+    "nsb",
+    "modified-nsb:paper",
+    "modified-nsb:clockwise",
+    "robust-nsb",
+];
+
+/// The family benchmark's: the controllers worth comparing (NSB solves no family map, so
+/// with it no map is common to every variant and no median can be compared).
+const FAMILY_VARIANTS: &[&str] = &["robust-nsb", "modified-nsb", "orca"];
+
+/// `names`, or `default` when `--variants` was not given.
+fn parse_variants(
+    names: &[String],
+    default: &[&str],
+) -> Result<Vec<rendezvous_lab::benchmark::Variant>, CliError> {
+    let defaults: Vec<String> = default.iter().map(|s| s.to_string()).collect();
+    let names = if names.is_empty() { &defaults } else { names };
     names
         .iter()
         .map(|v| rendezvous_lab::benchmark::Variant::parse(v))
@@ -461,5 +479,26 @@ impl ProcessLimit {
                  ok for --agents in-process only"
             )
         }
+    }
+}
+
+#[cfg(test)]
+mod variant_tests {
+    use super::*;
+
+    #[test]
+    fn the_family_benchmark_compares_robust_modified_and_orca_by_default() {
+        let labels = |v: Vec<rendezvous_lab::benchmark::Variant>| {
+            v.iter().map(|v| v.label()).collect::<Vec<_>>()
+        };
+        let families = parse_variants(&[], FAMILY_VARIANTS).unwrap();
+        assert_eq!(
+            labels(families),
+            ["robust-nsb", "modified-nsb:paper", "orca"]
+        );
+        let maps = parse_variants(&[], MAP_VARIANTS).unwrap();
+        assert_eq!(labels(maps)[0], "nsb");
+        let given = parse_variants(&["orca".to_string()], FAMILY_VARIANTS).unwrap();
+        assert_eq!(labels(given), ["orca"]);
     }
 }

@@ -161,13 +161,28 @@ pub struct Row {
     /// Runs with every robot in and no contact, settled or not (the map benchmark's success).
     pub arrived: usize,
     pub contacts: u64,
-    /// Medians over the maps every variant of the table brought in without contact.
+    /// Maps every variant of the table brought in without contact.
     pub common_maps: usize,
+    /// What the two time medians are taken over: the common maps, or, when no map is
+    /// common, the maps this variant brought in itself (so a row still says something).
+    pub median_over: MedianOver,
+    /// How many maps that is.
+    pub median_maps: usize,
     pub median_time_to_consensus: Option<f64>,
     pub median_time_to_settle: Option<f64>,
     /// Median over the runs with every robot in and no contact.
     pub median_path_efficiency: Option<f64>,
     pub median_chatter: Option<f64>,
+}
+
+/// The maps a row's time medians are taken over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MedianOver {
+    /// Maps every variant brought in: the medians compare across rows.
+    Common,
+    /// No map is common: the maps this variant brought in; rows do not compare.
+    OwnSolved,
 }
 
 /// A titled table: one family, or all of them.
@@ -201,13 +216,18 @@ pub fn table(title: &str, wall_s: f64, runs: &[FamilyRun], variants: &[Variant])
         .iter()
         .map(|label| {
             let mine: Vec<&FamilyRun> = runs.iter().filter(|r| &r.variant == label).collect();
-            let on_common: Vec<&&FamilyRun> = mine
-                .iter()
-                .filter(|r| common.contains(&(r.family, r.map.as_str())))
-                .collect();
             let count = |c: FailureClass| mine.iter().filter(|r| r.class == c).count();
             let success = count(FailureClass::Success);
             let arrived: Vec<&&FamilyRun> = mine.iter().filter(|r| r.class.arrived()).collect();
+            let (median_over, on_common): (MedianOver, Vec<&&FamilyRun>) = if common.is_empty() {
+                (MedianOver::OwnSolved, arrived.clone())
+            } else {
+                let on = mine
+                    .iter()
+                    .filter(|r| common.contains(&(r.family, r.map.as_str())))
+                    .collect();
+                (MedianOver::Common, on)
+            };
             Row {
                 variant: label.clone(),
                 maps: mine.len(),
@@ -216,6 +236,8 @@ pub fn table(title: &str, wall_s: f64, runs: &[FamilyRun], variants: &[Variant])
                 arrived: arrived.len(),
                 contacts: mine.iter().map(|r| r.contacts).sum(),
                 common_maps: common.len(),
+                median_over,
+                median_maps: on_common.len(),
                 median_time_to_consensus: median(
                     on_common
                         .iter()
@@ -243,6 +265,14 @@ fn opt(v: Option<f64>, unit: &str) -> String {
     v.map_or("-".into(), |t| format!("{t:.2}{unit}"))
 }
 
+/// Which maps a row's medians are over, in its cell: `12 common` or `7 own, none common`.
+fn median_maps(r: &Row) -> String {
+    match r.median_over {
+        MedianOver::Common => format!("{} common", r.median_maps),
+        MedianOver::OwnSolved => format!("{} own, none common", r.median_maps),
+    }
+}
+
 /// A table as Markdown.
 pub fn markdown(t: &Table) -> String {
     let mut s = String::new();
@@ -250,7 +280,7 @@ pub fn markdown(t: &Table) -> String {
     let _ = writeln!(s, "### {} ({:.1} s wall)\n", t.title, t.wall_s);
     let _ = writeln!(
         s,
-        "| variant | success | all in, no contact | {} | contacts | median time to consensus (common maps) | median time to settle (common maps) | path efficiency | chatter |",
+        "| variant | success | all in, no contact | {} | contacts | median time to consensus (maps: common, or own when none is common) | median time to settle (same maps) | path efficiency | chatter |",
         classes.join(" | ")
     );
     let _ = writeln!(
@@ -271,7 +301,7 @@ pub fn markdown(t: &Table) -> String {
             fails.join(" | "),
             r.contacts,
             opt(r.median_time_to_consensus, " s"),
-            r.common_maps,
+            median_maps(r),
             opt(r.median_time_to_settle, " s"),
             opt(r.median_path_efficiency, ""),
             opt(r.median_chatter, ""),
@@ -348,6 +378,15 @@ pub fn write_outputs(
     success_chart(tables, &out.join("families.svg"))
 }
 
+/// Width of the chart's SVG, and of the strip on its right that holds the legend: the
+/// legend sits beside the plot, so it covers no bar and no family's label.
+const CHART_WIDTH: u32 = 900;
+const LEGEND_WIDTH: u32 = 170;
+
+/// A bar of 0 % is drawn this tall (in % of maps) and labelled `0`, so it is seen as a zero,
+/// not taken for a missing variant.
+const ZERO_BAR: f64 = 1.5;
+
 /// Grouped bars: for each family (and overall), the success share of every variant.
 pub fn success_chart(tables: &[Table], path: &Path) -> Result<(), String> {
     use plotters::prelude::*;
@@ -355,11 +394,11 @@ pub fn success_chart(tables: &[Table], path: &Path) -> Result<(), String> {
         .first()
         .map(|t| t.rows.iter().map(|r| r.variant.clone()).collect())
         .unwrap_or_default();
-    let root = SVGBackend::new(path, (900, 420)).into_drawing_area();
+    let root = SVGBackend::new(path, (CHART_WIDTH, 420)).into_drawing_area();
     let e = |e: DrawingAreaErrorKind<_>| format!("{e:?}");
     root.fill(&WHITE).map_err(e)?;
-    let titles: Vec<String> = tables.iter().map(|t| t.title.clone()).collect();
-    let mut chart = ChartBuilder::on(&root)
+    let (plot, legend) = root.split_horizontally((CHART_WIDTH - LEGEND_WIDTH) as i32);
+    let mut chart = ChartBuilder::on(&plot)
         .caption(
             "Success (every robot in, no contact, settled) per family",
             ("sans-serif", 18),
@@ -367,7 +406,7 @@ pub fn success_chart(tables: &[Table], path: &Path) -> Result<(), String> {
         .margin(15)
         .x_label_area_size(30)
         .y_label_area_size(45)
-        .build_cartesian_2d(0.0..tables.len() as f64, 0.0..135.0)
+        .build_cartesian_2d(0.0..tables.len() as f64, 0.0..112.0)
         .map_err(e)?;
     chart
         .configure_mesh()
@@ -384,35 +423,187 @@ pub fn success_chart(tables: &[Table], path: &Path) -> Result<(), String> {
         .draw()
         .map_err(e)?;
     let width = 0.8 / variants.len().max(1) as f64;
-    for (j, v) in variants.iter().enumerate() {
+    for j in 0..variants.len() {
         let colour = Palette99::pick(j).to_rgba();
-        let bars = tables.iter().enumerate().map(move |(i, t)| {
-            let x0 = i as f64 + 0.1 + j as f64 * width;
-            let share = t.rows.get(j).map_or(0.0, |r| 100.0 * r.success_share);
-            Rectangle::new([(x0, 0.0), (x0 + width, share)], colour.filled())
+        let shares: Vec<(f64, f64)> = tables
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let x0 = i as f64 + 0.1 + j as f64 * width;
+                (x0, t.rows.get(j).map_or(0.0, |r| 100.0 * r.success_share))
+            })
+            .collect();
+        let bars = shares.iter().map(|&(x0, share)| {
+            Rectangle::new(
+                [(x0, 0.0), (x0 + width, share.max(ZERO_BAR))],
+                colour.filled(),
+            )
         });
-        chart
-            .draw_series(bars)
-            .map_err(e)?
-            .label(v.as_str())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 10, y + 5)], colour.filled()));
+        chart.draw_series(bars).map_err(e)?;
+        let zeros = shares
+            .iter()
+            .filter(|(_, share)| *share == 0.0)
+            .map(|&(x0, _)| Text::new("0", (x0 + width * 0.3, ZERO_BAR + 4.0), ("sans-serif", 12)));
+        chart.draw_series(zeros).map_err(e)?;
     }
-    for (i, title) in titles.iter().enumerate() {
+    for (i, t) in tables.iter().enumerate() {
         chart
             .draw_series(std::iter::once(Text::new(
-                title.clone(),
+                t.title.clone(),
                 (i as f64 + 0.3, 108.0),
                 ("sans-serif", 14),
             )))
             .map_err(e)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
+    for (j, v) in variants.iter().enumerate() {
+        let colour = Palette99::pick(j).to_rgba();
+        let y = 60 + 24 * j as i32;
+        legend
+            .draw(&Rectangle::new([(10, y - 6), (22, y + 6)], colour.filled()))
+            .map_err(e)?;
+        legend
+            .draw(&Text::new(v.clone(), (30, y - 7), ("sans-serif", 14)))
+            .map_err(e)?;
+    }
     root.present().map_err(e)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod chart_tests {
+    use super::*;
+    use plotters::prelude::{Color, Palette, Palette99};
+
+    fn row(variant: &str, share: f64) -> Row {
+        Row {
+            variant: variant.into(),
+            maps: 10,
+            classes: Vec::new(),
+            success_share: share,
+            arrived: 0,
+            contacts: 0,
+            common_maps: 0,
+            median_over: MedianOver::OwnSolved,
+            median_maps: 0,
+            median_time_to_consensus: None,
+            median_time_to_settle: None,
+            median_path_efficiency: None,
+            median_chatter: None,
+        }
+    }
+
+    /// `(x, text)` of every `<text>` element of an SVG.
+    fn texts(svg: &str) -> Vec<(f64, String)> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                let x = t.split("x=\"").nth(1)?.split('"').next()?.parse().ok()?;
+                let body = t.split('>').nth(1)?.split('<').next()?.to_string();
+                Some((x, body))
+            })
+            .collect()
+    }
+
+    fn run(map: &str, variant: &str, class: FailureClass, t: f64) -> FamilyRun {
+        FamilyRun {
+            family: "open",
+            map: map.into(),
+            variant: variant.into(),
+            class,
+            reached: 1,
+            robots: 1,
+            contacts: 0,
+            time_to_consensus: Some(t),
+            time_to_settle: None,
+            path_efficiency: None,
+            chatter: None,
+        }
+    }
+
+    #[test]
+    fn without_a_common_map_each_variant_gets_the_median_of_its_own_maps_and_says_so() {
+        let variants = [
+            Variant::parse("robust-nsb").unwrap(),
+            Variant::parse("orca").unwrap(),
+        ];
+        let (a, b) = (variants[0].label(), variants[1].label());
+        let runs = vec![
+            run("m1", &a, FailureClass::Success, 10.0),
+            run("m2", &a, FailureClass::Success, 30.0),
+            run("m3", &a, FailureClass::Deadlock, 99.0),
+            run("m1", &b, FailureClass::Deadlock, 99.0),
+            run("m3", &b, FailureClass::Success, 7.0),
+        ];
+        let t = table("open", 1.0, &runs, &variants);
+        assert_eq!(t.rows[0].common_maps, 0);
+        assert_eq!(t.rows[0].median_over, MedianOver::OwnSolved);
+        assert_eq!(
+            (t.rows[0].median_maps, t.rows[0].median_time_to_consensus),
+            (2, Some(20.0))
+        );
+        assert_eq!(
+            (t.rows[1].median_maps, t.rows[1].median_time_to_consensus),
+            (1, Some(7.0))
+        );
+        assert!(
+            markdown(&t).contains("(2 own, none common)"),
+            "{}",
+            markdown(&t)
+        );
+        // A map both bring in makes the medians common again.
+        let mut runs = runs;
+        runs.push(run("m2", &b, FailureClass::Success, 12.0));
+        let t = table("open", 1.0, &runs, &variants);
+        assert_eq!(t.rows[1].median_over, MedianOver::Common);
+        assert_eq!(
+            (t.rows[1].median_maps, t.rows[1].median_time_to_consensus),
+            (1, Some(12.0))
+        );
+    }
+
+    #[test]
+    fn the_legend_sits_beside_the_bars_and_a_zero_bar_is_drawn_and_labelled() {
+        let tables: Vec<Table> = ["open", "all families"]
+            .iter()
+            .map(|t| Table {
+                title: t.to_string(),
+                wall_s: 1.0,
+                rows: vec![
+                    row("robust-nsb", 0.8),
+                    row("modified-nsb", 0.0),
+                    row("orca", 0.5),
+                ],
+            })
+            .collect();
+        let path = std::env::temp_dir().join(format!("rdv-chart-{}.svg", std::process::id()));
+        success_chart(&tables, &path).unwrap();
+        let svg = std::fs::read_to_string(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let texts = texts(&svg);
+        let plot_right = f64::from(CHART_WIDTH - LEGEND_WIDTH);
+        for v in ["robust-nsb", "modified-nsb", "orca"] {
+            let (x, _) = texts.iter().find(|(_, t)| t == v).expect("a legend entry");
+            assert!(
+                *x >= plot_right,
+                "legend entry {v} at x {x} is inside the plot"
+            );
+        }
+        for title in ["open", "all families"] {
+            let (x, _) = texts
+                .iter()
+                .find(|(_, t)| t == title)
+                .expect("a family label");
+            assert!(*x < plot_right, "{title} at {x}");
+        }
+        let zeros = texts.iter().filter(|(_, t)| t == "0").count();
+        // The y axis' 0 and one per zero bar (modified-nsb in both tables).
+        assert!(zeros >= 3, "zero bars labelled: {zeros}");
+        let colour = Palette99::pick(1).to_rgba();
+        let hex = format!("#{:02X}{:02X}{:02X}", colour.0, colour.1, colour.2);
+        let bars = svg.to_uppercase().matches(&hex).count();
+        assert!(
+            bars >= 3,
+            "two zero bars and a legend swatch in {hex}: {bars}"
+        );
+    }
 }
