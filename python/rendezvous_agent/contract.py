@@ -31,7 +31,7 @@ import os
 import re
 import sys
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 # --- How a spawned agent learns who it is -------------------------------------------------
 
@@ -161,10 +161,13 @@ class Sensing(_Message):
     ]
 
     def obstacle_or_none(self) -> Optional[SensedObstacle]:
+        """The nearest obstacle in range, or ``None``: a :class:`SensedObstacle` whose
+        ``point`` and ``normal`` are :class:`Point2` (``.x``, ``.y``) and ``distance`` a float."""
         return self.obstacle if self.has_obstacle != 0 else None
 
-    def neighbour_list(self) -> list:
-        """The valid neighbour positions, nearest first, as ``(x, y)`` tuples."""
+    def neighbour_list(self) -> List[Tuple[float, float]]:
+        """The valid neighbour positions, nearest first, as plain ``(x, y)`` tuples of
+        floats (not :class:`Point2`: unpack them, ``for (x, y) in s.neighbour_list()``)."""
         n = min(self.neighbour_count, MAX_NEIGHBOURS)
         return [(p.x, p.y) for p in self.neighbours[:n]]
 

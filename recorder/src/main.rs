@@ -138,7 +138,11 @@ fn run_plot(input: &std::path::Path, output: &std::path::Path) -> ExitCode {
                 ),
             }
         }
-        Err(e @ (plot::PlotError::Read(_) | plot::PlotError::Format(_))) => fail(2, e),
+        Err(
+            e @ (plot::PlotError::Read(_)
+            | plot::PlotError::Format(_)
+            | plot::PlotError::NoFolder(_)),
+        ) => fail(2, e),
         Err(e) => fail(1, format!("cannot plot {}: {e}", input.display())),
     }
 }

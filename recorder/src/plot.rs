@@ -20,6 +20,10 @@ pub enum PlotError {
     /// The output name asks for a format we do not draw (exit 2).
     #[error("{}: cannot write that format; give a name ending in .svg or .png", .0.display())]
     Format(PathBuf),
+    /// The output's folder does not exist (exit 2): said plainly, before reading the input,
+    /// instead of the drawing library's `BackendError(DrawingError(Os ...))`.
+    #[error("cannot write {}: the folder {} does not exist (create it, or choose another -o)", .0.display(), .0.parent().map_or_else(String::new, |d| d.display().to_string()))]
+    NoFolder(PathBuf),
     #[error("{0}")]
     Invalid(String),
     #[error("drawing: {0}")]
@@ -222,6 +226,12 @@ where
 /// A cut-off input is still drawn; the returned tracks say where it stopped.
 pub fn plot(input: &Path, output: &Path) -> Result<Tracks, PlotError> {
     let format = Format::of(output)?;
+    if output
+        .parent()
+        .is_some_and(|d| !d.as_os_str().is_empty() && !d.is_dir())
+    {
+        return Err(PlotError::NoFolder(output.to_path_buf()));
+    }
     let tracks = read_tracks(input)?;
     match format {
         Format::Png => draw(
@@ -236,4 +246,22 @@ pub fn plot(input: &Path, output: &Path) -> Result<Tracks, PlotError> {
         )?,
     }
     Ok(tracks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_output_folder_is_named_plainly_before_the_input_is_read() {
+        let out = Path::new("no-such-folder-rdv/sub/x.svg");
+        let e = plot(Path::new("no-such-input.mcap"), out)
+            .err()
+            .expect("refused");
+        assert!(matches!(e, PlotError::NoFolder(_)), "{e:?}");
+        assert_eq!(
+            e.to_string(),
+            "cannot write no-such-folder-rdv/sub/x.svg: the folder no-such-folder-rdv/sub does not exist (create it, or choose another -o)"
+        );
+    }
 }

@@ -4,7 +4,7 @@
 //!
 //! Needs the vendored bundle `<repo>/../shared/vendor/lichtblick-web-1.10.8.tar.gz` (or
 //! `RDV_LICHTBLICK_BUNDLE`), Debian's `chromium` and npm; [`app_or_skip`] says what is
-//! missing and skips, except in CI (`CI=true`), where it fails.
+//! missing and skips, except in CI (`CI=true`) or with `RDV_REQUIRE_APP=1`, where it fails.
 
 use crate::{Scratch, root};
 use serde_json::{Value, json};
@@ -105,15 +105,47 @@ pub fn prepare() -> Result<App, String> {
     })
 }
 
-/// The app, or `None` (with the reason on stderr) when it cannot run here outside CI.
+/// Set (to anything but empty or `0`) to make a missing app fail the real-app tests
+/// instead of skipping them, outside CI too: a skip passes silently under `cargo test`.
+pub const REQUIRE_APP_ENV: &str = "RDV_REQUIRE_APP";
+
+/// Whether a missing app fails the test: in CI (`CI=true`) or when [`REQUIRE_APP_ENV`] asks.
+pub fn must_run(ci: Option<&str>, require: Option<&str>) -> bool {
+    ci == Some("true") || require.is_some_and(|v| !v.is_empty() && v != "0")
+}
+
+/// The app, or `None` (with the reason on stderr) when it cannot run here and neither CI
+/// nor [`REQUIRE_APP_ENV`] requires it.
 pub fn app_or_skip(what: &str) -> Option<App> {
+    let ci = std::env::var("CI").ok();
+    let require = std::env::var(REQUIRE_APP_ENV).ok();
     match prepare() {
         Ok(app) => Some(app),
-        Err(why) if std::env::var("CI").as_deref() != Ok("true") => {
-            eprintln!("SKIPPED {what}: {why}; {HOW_TO_BUILD}");
+        Err(why) if !must_run(ci.as_deref(), require.as_deref()) => {
+            eprintln!(
+                "SKIPPED {what}: {why}; {HOW_TO_BUILD} (set {REQUIRE_APP_ENV}=1 to fail instead)"
+            );
             None
         }
-        Err(why) => panic!("CI must run {what}, but {why}; {HOW_TO_BUILD}"),
+        Err(why) => {
+            panic!("{what} must run here (CI or {REQUIRE_APP_ENV}), but {why}; {HOW_TO_BUILD}")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::must_run;
+
+    #[test]
+    fn a_missing_app_fails_in_ci_or_when_required_and_skips_otherwise() {
+        assert!(must_run(Some("true"), None));
+        assert!(must_run(None, Some("1")));
+        assert!(must_run(Some("false"), Some("yes")));
+        assert!(!must_run(None, None));
+        assert!(!must_run(None, Some("0")));
+        assert!(!must_run(None, Some("")));
+        assert!(!must_run(Some("false"), None));
     }
 }
 

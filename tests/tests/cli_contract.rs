@@ -157,6 +157,26 @@ fn bad_flags_and_missing_files_exit_2() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// Small mistakes get plain words: a negative seed is called a bad seed (not clap's tip
+/// "use '-- -5'"), and a fault flag's bad value names the flag, not a scenario key.
+#[test]
+fn a_negative_seed_and_a_bad_fault_flag_are_named_plainly() {
+    let sc = scenario_file("fig4-nsb-single");
+    let out = world_server(&["run", &sc, "--agents", "in-process", "--seed", "-5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr(&out);
+    assert!(
+        err.contains("--seed") && err.contains("whole number"),
+        "{err}"
+    );
+    assert!(!err.contains("-- -5"), "no clap tip: {err}");
+    let out = world_server(&["run", &sc, "--agents", "in-process", "--drop", "2"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = stderr(&out);
+    assert!(err.contains("field `--drop`"), "{err}");
+    assert!(!err.contains("faults.drop"), "{err}");
+}
+
 #[test]
 fn out_of_range_flags_exit_2_before_anything_starts() {
     let sc = scenario_file("fig4-nsb-single");

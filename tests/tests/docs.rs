@@ -297,3 +297,49 @@ fn gitignore_covers_the_output_folders() {
         ".gitignore does not cover recordings"
     );
 }
+
+/// README's paper table says how long each run was; the shipped scenario files are the
+/// truth, so every scenario in the table must be quoted with its own `duration`.
+#[test]
+fn readme_quotes_every_paper_scenarios_own_duration() {
+    let readme = read("README.md");
+    let section = readme
+        .split("## The paper vs this project")
+        .nth(1)
+        .expect("README has the paper section");
+    let start = section.find("| figure |").expect("the paper table");
+    let intro = section[..start].replace('\n', " ");
+    let table = section[start..].split("\n\n").next().unwrap();
+    let names: BTreeSet<&str> = table
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split('|').nth(2))
+        .map(|c| c.trim().trim_matches('`'))
+        .collect();
+    assert!(names.len() >= 7, "scenarios in the table: {names:?}");
+    for name in names {
+        let duration = load(name, &Overrides::default()).duration;
+        let quoted = format!("`{name}` {duration} s");
+        assert!(
+            intro.contains(&quoted),
+            "README's paper table does not quote {quoted:?} (the file's duration)"
+        );
+    }
+}
+
+/// README's Python section says what the accessors return, as `contract.py` annotates it:
+/// a first controller written from README must not die on `.x` of a tuple.
+#[test]
+fn readme_says_the_python_neighbour_list_holds_tuples() {
+    let readme = read("README.md").replace('\n', " ");
+    let contract = read("python/rendezvous_agent/contract.py");
+    assert!(
+        contract.contains("def neighbour_list(self) -> List[Tuple[float, float]]:"),
+        "contract.py annotates neighbour_list's type"
+    );
+    let at = readme
+        .find("`.neighbour_list()` (")
+        .expect("README describes neighbour_list");
+    let said = &readme[at..at + 120];
+    assert!(said.contains("`(x, y)` tuples"), "README says: {said}");
+}

@@ -122,6 +122,16 @@ fn a_realtime_process_run_shows_the_down_robot_timing_and_prefixed_stderr() {
     assert!(down.ends_with("robot 3 down 1x, restarted 0x"), "{down}");
     let stale = row(&table, "staleness").expect("a staleness row in realtime");
     assert!(stale.contains("mean") && stale.contains("p99"), "{stale}");
+    assert!(
+        stale.contains(" ms)"),
+        "staleness in ms as well as ticks: {stale}"
+    );
+    // The agent command moved the robots, and the table says so, not the scenario's law.
+    let controller = row(&table, "controller").expect("a controller row");
+    assert!(
+        controller.ends_with(&format!("custom (`{}`)", s(&agent))),
+        "{controller}"
+    );
     let over = row(&table, "overruns").expect("an overruns row in realtime");
     assert!(over.contains("ticks (") && over.ends_with("%)"), "{over}");
     for k in 0..10 {

@@ -60,14 +60,19 @@ pub fn table(s: &RunSummary) -> String {
     out
 }
 
+/// Ours with its circulation, or `custom` with the `--agent-cmd` that moved the robots.
+fn controller(s: &RunSummary) -> String {
+    match &s.agent_cmd {
+        Some(cmd) => format!("{} (`{cmd}`)", s.controller),
+        None => format!("{} (circulation {})", s.controller, s.circulation),
+    }
+}
+
 /// The rows every run has.
 fn rows(s: &RunSummary) -> Vec<(&'static str, String)> {
     vec![
         ("scenario", s.scenario.clone()),
-        (
-            "controller",
-            format!("{} (circulation {})", s.controller, s.circulation),
-        ),
+        ("controller", controller(s)),
         ("agents / mode", format!("{} / {}", s.agents, s.mode)),
         (
             "robots reached",
@@ -195,10 +200,17 @@ fn realtime_rows(s: &RunSummary, out: &mut String) {
         return;
     }
     if let Some(st) = &s.staleness {
+        // Ticks are what the controller saw; milliseconds what a reader compares with a
+        // network's latency (the mean at `dt` per tick, the p99 as measured).
         let _ = writeln!(
             out,
-            "  {:<18} mean {:.2} ticks, p99 {:.1} ticks ({} commands)",
-            "staleness", st.mean_ticks, st.ticks.p99, st.samples
+            "  {:<18} mean {:.2} ticks ({:.1} ms), p99 {:.1} ticks ({:.1} ms) ({} commands)",
+            "staleness",
+            st.mean_ticks,
+            st.mean_ticks * s.dt * 1e3,
+            st.ticks.p99,
+            st.us.p99 / 1e3,
+            st.samples
         );
     }
     let _ = writeln!(

@@ -73,13 +73,20 @@ fault_fields::with_fault_fields! {
         #[arg(long, allow_negative_numbers = true)]
         pub duration: Option<f64>,
         /// Master seed, replacing `[world].seed`.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = seed)]
         pub seed: Option<u64>,
         /// Sensing range of every robot, replacing `robots.sensing_range`.
         #[arg(long)]
         pub sensing_range: Option<f64>,
     }
     #[arg(long)]
+}
+
+/// `--seed`: a whole number from 0 up. A negative one is told so in plain words (clap
+/// alone takes `-5` for a flag and suggests `-- -5`).
+fn seed(s: &str) -> Result<u64, String> {
+    s.parse::<u64>()
+        .map_err(|_| format!("the seed must be a whole number from 0 to {}", u64::MAX))
 }
 
 /// `--controller`: one of the controller names.

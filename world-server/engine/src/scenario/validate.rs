@@ -469,6 +469,15 @@ fn fault_fields(
     Ok(s)
 }
 
+/// A fault flag's bad value named as the flag the user typed (`--drop`, as `--duration` is),
+/// not as the scenario key it overrides, and with no line of the file, which it is not in.
+fn flag_error(mut e: ScenarioError) -> ScenarioError {
+    let key = e.field.strip_prefix("faults.").unwrap_or(&e.field);
+    e.field = format!("--{}", key.replace('_', "-"));
+    (e.line, e.column) = (None, None);
+    e
+}
+
 /// Resolves `[faults]` and the fault flags into one spec per robot.
 fn faults(
     c: &Checker<'_, '_>,
@@ -487,10 +496,7 @@ fn faults(
         FaultSpec::default(),
         d,
     )?;
-    let defaults = fault_fields(c, "faults", &flags, defaults, d).map_err(|mut e| {
-        e.field = format!("{} (from a flag)", e.field);
-        e
-    })?;
+    let defaults = fault_fields(c, "faults", &flags, defaults, d).map_err(flag_error)?;
     let mut per = vec![defaults; n];
     let mut seen = vec![false; n];
     for (k, r) in raw.robot.iter().enumerate() {
