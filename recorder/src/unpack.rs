@@ -18,9 +18,9 @@ const RECORD_HEADER: usize = 9;
 
 /// The records of one chunk, in order; the first problem ends the list with an error
 /// (what was read before it stays usable, as with a truncated file).
-pub fn chunk_records<'a>(
+pub fn chunk_records(
     header: &ChunkHeader,
-    packed: &'a [u8],
+    packed: &[u8],
 ) -> (Vec<Record<'static>>, Option<String>) {
     let bytes = match unpack(header, packed) {
         Ok(b) => b,

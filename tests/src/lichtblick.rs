@@ -133,22 +133,6 @@ pub fn app_or_skip(what: &str) -> Option<App> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::must_run;
-
-    #[test]
-    fn a_missing_app_fails_in_ci_or_when_required_and_skips_otherwise() {
-        assert!(must_run(Some("true"), None));
-        assert!(must_run(None, Some("1")));
-        assert!(must_run(Some("false"), Some("yes")));
-        assert!(!must_run(None, None));
-        assert!(!must_run(None, Some("0")));
-        assert!(!must_run(None, Some("")));
-        assert!(!must_run(Some("false"), None));
-    }
-}
-
 /// Mode colours as the 3D panel draws robot bodies, 0-255: the modes whose colour nothing
 /// else in the scene comes near (avoid-obstacle-robot's purple is close to the rendezvous
 /// marker's, follow-wall-avoid-robot's brown to the arrows' shading).
@@ -225,4 +209,20 @@ pub fn assert_plays(r: &Value) {
         r["colours"],
         shot.display()
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::must_run;
+
+    #[test]
+    fn a_missing_app_fails_in_ci_or_when_required_and_skips_otherwise() {
+        assert!(must_run(Some("true"), None));
+        assert!(must_run(None, Some("1")));
+        assert!(must_run(Some("false"), Some("yes")));
+        assert!(!must_run(None, None));
+        assert!(!must_run(None, Some("0")));
+        assert!(!must_run(None, Some("")));
+        assert!(!must_run(Some("false"), None));
+    }
 }

@@ -3,11 +3,11 @@
 //! repeat, one robot-agent process per robot gives the in-process digest, and crowds come in
 //! without a contact.
 
+use rendezvous_engine::scenario::{Overrides, Scenario};
+use rendezvous_lab::benchmark::Outcome;
 use rendezvous_tests::{Scratch, load, run_in_process, scenario_path, succeed, tool};
 use shared_types::{ControllerKind, DEFAULT_GAMMA};
 use std::path::Path;
-use world_server::lab::benchmark::Outcome;
-use world_server::scenario::{Overrides, Scenario};
 
 fn cbf(duration: f64) -> Overrides {
     Overrides {
@@ -80,7 +80,10 @@ fn barrier_parameters_that_break_the_guarantee_are_refused_by_name() {
 fn cbf_keeps_a_convoy_apart_and_repeats() {
     let sc = load("failure-frozen-convoy", &cbf(40.0));
     let a = run_in_process(&sc);
-    assert_eq!(a.controller.0, ControllerKind::Cbf);
+    assert_eq!(
+        a.controller.0,
+        rendezvous_engine::run::summary::RunController::Builtin(ControllerKind::Cbf)
+    );
     assert!(a.reached >= 1, "reached {}/{}", a.reached, a.robots);
     assert_eq!(a.collisions.robot_robot + a.collisions.robot_obstacle, 0);
     assert!(a.min_robot_distance.unwrap() > 1.8 - 1e-9, "{a:?}");

@@ -13,6 +13,7 @@
 //! `tests/fuzz/<target>/` and are replayed first.
 
 use recorder::read::McapFile;
+use rendezvous_engine::scenario::{Overrides, Scenario};
 use rendezvous_tests::fuzz::{self, Target, Verdict};
 use rendezvous_tests::{Scratch, root, scenario_file, stderr, world_server};
 use shared_types::wire;
@@ -21,7 +22,6 @@ use shared_types::{
     Point2, SensedObstacle, Sensing,
 };
 use std::path::{Path, PathBuf};
-use world_server::scenario::{Overrides, Scenario};
 
 /// The shipped scenario files: `scenarios/` and the examples.
 fn scenario_seeds() -> Vec<Vec<u8>> {
@@ -49,7 +49,7 @@ fn scenario_check(bytes: &[u8]) -> Verdict {
         Ok(mut s) => {
             if s.robot_count() <= 64 && s.obstacles.len() <= 64 {
                 s.duration = s.dt * 8.0;
-                let summary = world_server::lab::benchmark::run_in_process(&s);
+                let summary = rendezvous_lab::benchmark::run_in_process(&s);
                 for r in &summary.per_robot {
                     assert!(
                         r.settling.tail_progress.is_finite() && r.path_length.is_finite(),
@@ -86,6 +86,7 @@ fn params(kind: ControllerKind) -> ControllerParams {
         k_fw: 2.0,
         safe_distance: 2.0,
         max_speed: 3.0,
+        ..ControllerParams::default()
     }
 }
 
@@ -165,8 +166,9 @@ fn wire_check(bytes: &[u8]) -> Verdict {
     }
     if let Ok(c) = wire::decode_command(bytes) {
         accepted = true;
-        let (v, _) = world_server::sim::world::validate_command(c.robot_id, c.tick, Some(&c), true);
-        let v = world_server::sim::world::saturate(v, 3.0);
+        let (v, _) =
+            rendezvous_engine::sim::world::validate_command(c.robot_id, c.tick, Some(&c), true);
+        let v = rendezvous_engine::sim::world::saturate(v, 3.0);
         // A refused command holds the robot still; an applied one is finite and capped.
         assert!(
             v.x.is_finite() && v.y.is_finite() && v.norm() <= 3.0 + 1e-9,

@@ -578,6 +578,9 @@ mod chart_tests {
             median_time_to_settle: None,
             median_path_efficiency: None,
             median_chatter: None,
+            closest_robot: Spread::of(Vec::new()),
+            closest_obstacle: Spread::of(Vec::new()),
+            contact_share: 0.0,
         }
     }
 
@@ -606,6 +609,10 @@ mod chart_tests {
             time_to_settle: None,
             path_efficiency: None,
             chatter: None,
+            min_robot_distance: None,
+            min_obstacle_distance: None,
+            contact_share: 0.0,
+            duration: 100.0,
         }
     }
 
@@ -657,6 +664,7 @@ mod chart_tests {
             .map(|t| Table {
                 title: t.to_string(),
                 wall_s: 1.0,
+                durations: vec![100.0],
                 rows: vec![
                     row("robust-nsb", 0.8),
                     row("modified-nsb", 0.0),
