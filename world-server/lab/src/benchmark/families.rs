@@ -590,7 +590,7 @@ mod chart_tests {
             .skip(1)
             .filter_map(|t| {
                 let x = t.split("x=\"").nth(1)?.split('"').next()?.parse().ok()?;
-                let body = t.split('>').nth(1)?.split('<').next()?.to_string();
+                let body = t.split('>').nth(1)?.split('<').next()?.trim().to_string();
                 Some((x, body))
             })
             .collect()
