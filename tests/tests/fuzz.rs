@@ -18,8 +18,8 @@ use rendezvous_tests::fuzz::{self, Target, Verdict};
 use rendezvous_tests::{Scratch, root, scenario_file, stderr, world_server};
 use shared_types::wire;
 use shared_types::{
-    AgentConfig, Circulation, Command, ControllerKind, ControllerParams, MAX_NEIGHBOURS, Mode,
-    Point2, SensedObstacle, Sensing,
+    AgentConfig, Command, ControllerKind, ControllerParams, MAX_NEIGHBOURS, Mode, Point2,
+    SensedObstacle, Sensing,
 };
 use std::path::{Path, PathBuf};
 
@@ -78,14 +78,9 @@ fn fuzz_scenario_parser_and_validator() {
 }
 
 fn params(kind: ControllerKind) -> ControllerParams {
+    // The defaults are the paper's gains (k_gtg 1, lambda_ob 5, k_fw 2, d 2, 3 m/s).
     ControllerParams {
         kind,
-        circulation: Circulation::Paper,
-        k_gtg: 1.0,
-        lambda_ob: 5.0,
-        k_fw: 2.0,
-        safe_distance: 2.0,
-        max_speed: 3.0,
         ..ControllerParams::default()
     }
 }

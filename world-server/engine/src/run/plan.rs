@@ -186,7 +186,6 @@ impl RunPlan {
         }
     }
 
-    /// The iceoryx2 run id (process runs).
     /// `--agent-cmd` verbatim, when it started the agents.
     pub fn agent_cmd(&self) -> Option<&str> {
         match &self.agents {
@@ -201,6 +200,7 @@ impl RunPlan {
         RunController::new(self.scenario.controller.kind, self.agent_cmd())
     }
 
+    /// The iceoryx2 run id (process runs).
     pub fn run_id(&self) -> Option<&RunId> {
         match &self.agents {
             Agents::Process(p) => Some(&p.run),
