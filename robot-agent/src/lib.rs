@@ -20,6 +20,8 @@ mod robust_nsb;
 #[cfg(feature = "process")]
 pub mod runtime;
 mod tasks;
+#[cfg(feature = "process")]
+pub mod transports;
 mod vector;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_link;

@@ -5,7 +5,10 @@
 //! `zenoh`).
 
 use crate::Agent;
+use shared_types::services::RunId;
+use shared_types::transport::TransportId;
 use shared_types::{AgentConfig, Command, Sensing};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -162,4 +165,27 @@ fn serve<P: Policy>(
             }
         }
     }
+}
+
+/// What an agent is told on its command line to join its run.
+pub struct Joining<'a> {
+    pub run: &'a RunId,
+    pub id: u32,
+    /// `--connect`: the server's endpoint, for a transport that connects.
+    pub connect: Option<&'a str>,
+    pub join_timeout: Duration,
+    /// Set by SIGINT or SIGTERM sent to the agent.
+    pub stop: Arc<AtomicBool>,
+    pub brain: Brain,
+}
+
+/// One transport as an agent process joins over it.
+pub trait AgentSide: Sync {
+    fn id(&self) -> TransportId;
+    /// Whether it reaches its server at an endpoint (`--connect`).
+    fn connects(&self) -> bool {
+        false
+    }
+    /// Joins the run and drives the agent (`link::drive`) until it ends.
+    fn join(&self, how: &Joining<'_>) -> Result<AgentExit, AgentError>;
 }

@@ -1,7 +1,8 @@
 //! `robot-agent`: one robot's controller as its own process.
 
 use clap::Parser;
-use robot_agent::runtime::{AgentError, AgentExit, Brain, run_agent};
+use robot_agent::runtime::{AgentExit, Brain};
+use robot_agent::transports::{self, Joining};
 use shared_types::sched::{self, RtRequest};
 use shared_types::services::RunId;
 use std::process::ExitCode;
@@ -42,6 +43,10 @@ struct Args {
     /// Needs a build with the cargo feature `zenoh`.
     #[arg(long, value_name = "tcp/HOST:PORT")]
     connect: Option<String>,
+    /// The transport to join over, as the server's `--transport` names it [default: zenoh
+    /// with --connect, else iceoryx2].
+    #[arg(long, value_parser = transports::value_parser())]
+    transport: Option<String>,
     /// Benchmarks only: answer every sensing at once with a zero command, no controller.
     #[arg(long, hide = true)]
     echo: bool,
@@ -78,10 +83,16 @@ fn main() -> ExitCode {
     } else {
         Brain::Controller
     };
-    let exit = match &args.connect {
-        None => run_agent(&run, args.id, timeout, &stop, brain),
-        Some(endpoint) => connect(endpoint, &run, args.id, timeout, stop, brain),
-    };
+    let exit = transports::pick(args.transport.as_deref(), args.connect.is_some()).and_then(|t| {
+        t.join(&Joining {
+            run: &run,
+            id: args.id,
+            connect: args.connect.as_deref(),
+            join_timeout: timeout,
+            stop,
+            brain,
+        })
+    });
     match exit {
         Ok(AgentExit::Stopped) | Ok(AgentExit::Interrupted) => ExitCode::SUCCESS,
         Ok(AgentExit::ServerGone) => {
@@ -95,29 +106,5 @@ fn main() -> ExitCode {
             eprintln!("robot-agent {}: {e}", args.id);
             ExitCode::from(e.exit_code() as u8)
         }
-    }
-}
-
-/// The agent over Zenoh, when this build has it.
-fn connect(
-    endpoint: &str,
-    run: &RunId,
-    id: u32,
-    timeout: Duration,
-    stop: Arc<AtomicBool>,
-    brain: Brain,
-) -> Result<AgentExit, AgentError> {
-    #[cfg(feature = "zenoh")]
-    {
-        robot_agent::zenoh_link::run_agent_zenoh(endpoint, run, id, timeout, stop, brain)
-    }
-    #[cfg(not(feature = "zenoh"))]
-    {
-        let _ = (endpoint, run, id, timeout, stop, brain);
-        Err(AgentError::NoSuchRun(
-            "--connect: this build has no Zenoh; rebuild with --features zenoh \
-             (cargo build --release --features robot-agent/zenoh)"
-                .into(),
-        ))
     }
 }

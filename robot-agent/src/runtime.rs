@@ -190,6 +190,18 @@ impl AgentTransport for Link<'_> {
     }
 }
 
+/// The agent table's row for iceoryx2 (`crate::transports`).
+pub struct Iceoryx2;
+
+impl link::AgentSide for Iceoryx2 {
+    fn id(&self) -> shared_types::transport::TransportId {
+        shared_types::transport::ICEORYX2
+    }
+    fn join(&self, how: &link::Joining<'_>) -> Result<AgentExit, AgentError> {
+        run_agent(how.run, how.id, how.join_timeout, &how.stop, how.brain)
+    }
+}
+
 /// Runs robot `id` of run `run` until the server stops it, goes away, or `stop` is set.
 /// `join_timeout` bounds the wait for the configuration (the server passes its own, which
 /// grows with the number of agents).

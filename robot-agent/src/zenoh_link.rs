@@ -247,6 +247,23 @@ impl AgentTransport for ZenohLink {
     }
 }
 
+/// The agent table's row for Zenoh (`crate::transports`): `--connect tcp/HOST:PORT`.
+pub struct Zenoh;
+
+impl link::AgentSide for Zenoh {
+    fn id(&self) -> shared_types::transport::TransportId {
+        shared_types::transport::ZENOH
+    }
+    fn connects(&self) -> bool {
+        true
+    }
+    fn join(&self, how: &link::Joining<'_>) -> Result<AgentExit, AgentError> {
+        let connect = how.connect.unwrap_or_default();
+        let stop = Arc::clone(&how.stop);
+        run_agent_zenoh(connect, how.run, how.id, how.join_timeout, stop, how.brain)
+    }
+}
+
 /// Runs robot `id` of run `run` against the server at `connect` (`tcp/HOST:PORT`) until it
 /// stops the agent, goes away, or `stop` is set.
 pub fn run_agent_zenoh(

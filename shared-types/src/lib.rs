@@ -17,6 +17,7 @@ mod point;
 pub mod sched;
 mod sensing;
 pub mod services;
+pub mod transport;
 pub mod wire;
 
 pub use command::Command;

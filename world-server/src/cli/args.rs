@@ -5,9 +5,10 @@
 
 use super::sweep::SweepCommand;
 use clap::{Parser, Subcommand};
-use rendezvous_engine::run::{AgentsMode, Timing, Transport};
+use rendezvous_engine::run::{AgentsMode, Timing};
 use rendezvous_engine::scenario::Overrides;
 use rendezvous_engine::sim::settling::StopWhen;
+use rendezvous_engine::transport::{Transport, table};
 use rendezvous_lab::maps::families::Family;
 use std::path::PathBuf;
 
@@ -155,13 +156,14 @@ pub struct RunArgs {
     #[arg(long)]
     pub mlockall: bool,
     /// Where agents run: one robot-agent process per robot, or inside the server; with
-    /// `--transport zenoh` also `external` (started elsewhere with `robot-agent --connect`).
-    #[arg(long, value_enum, default_value = "process")]
-    pub agents: AgentsMode,
-    /// What carries the agents' messages: iceoryx2 shared memory on this host, or Zenoh
-    /// over TCP (agents on any host; a build with the cargo feature `zenoh`).
-    #[arg(long, value_enum, default_value = "iceoryx2")]
-    pub transport: Transport,
+    /// `--transport zenoh` also `external` (started elsewhere with `robot-agent --connect`)
+    /// [default: the transport's first: process for iceoryx2 and zenoh].
+    #[arg(long, value_enum)]
+    pub agents: Option<AgentsMode>,
+    /// What carries the agents' messages [default: iceoryx2; with --agents in-process,
+    /// in-process].
+    #[arg(long, value_parser = table::value_parser())]
+    pub transport: Option<&'static dyn Transport>,
     /// Zenoh: the endpoint to listen on, tcp/HOST:PORT [default: a free port on
     /// 127.0.0.1 for spawned agents; required with --agents external].
     #[arg(long, value_name = "tcp/HOST:PORT")]

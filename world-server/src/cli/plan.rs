@@ -6,12 +6,11 @@ use super::CliError;
 use super::args::{ProcessArgs, RunArgs};
 use recorder::RecordOptions;
 use rendezvous_engine::run::summary::RunController;
-use rendezvous_engine::run::{
-    Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Transport,
-};
+use rendezvous_engine::run::{Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan};
 use rendezvous_engine::scenario::Scenario;
 use rendezvous_engine::transport::run_dir;
-use rendezvous_engine::transport::{ProcessOptions, ZenohOptions, default_join_timeout, zenoh};
+use rendezvous_engine::transport::{Endpoints, ProcessOptions, default_join_timeout, zenoh};
+use rendezvous_engine::transport::{Transport, table};
 use rendezvous_engine::workers::Workers;
 use shared_types::sched::RtRequest;
 use shared_types::services::{self, RunId};
@@ -32,7 +31,8 @@ pub use rendezvous_engine::transport::MAX_PROCESS_AGENTS;
 
 /// The plan for `args`; `stop` is what the signal handler sets.
 pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, CliError> {
-    if args.agents == AgentsMode::InProcess && args.process.agent_cmd.is_some() {
+    let (transport, mode) = transport(args)?;
+    if mode == AgentsMode::InProcess && args.process.agent_cmd.is_some() {
         return Err(CliError::BadInput(
             "--agent-cmd starts agent processes; it cannot go with --agents in-process".into(),
         ));
@@ -51,9 +51,9 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
     if let Some(p) = &args.summary {
         check_writable(p)?;
     }
-    let record = record(args, &scenario)?;
+    let record = record(args, mode, &scenario)?;
     let hold = live_hold(args.live_hold)?;
-    let agents = agents(args, scenario.robot_count())?;
+    let agents = agents(args, transport, mode, scenario.robot_count())?;
     let workers = Workers::new(args.threads.unwrap_or_else(Workers::all_cores))
         .map_err(CliError::BadInput)?;
     Ok(RunPlan {
@@ -106,7 +106,11 @@ fn check_flags(args: &RunArgs) -> Result<(), CliError> {
     }
 }
 
-fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, CliError> {
+fn record(
+    args: &RunArgs,
+    mode: AgentsMode,
+    scenario: &Scenario,
+) -> Result<Option<RecordRequest>, CliError> {
     if args.no_record {
         return Ok(None);
     }
@@ -128,7 +132,7 @@ fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, 
         })?;
     }
     let recorder_bin = super::sibling("recorder").unwrap_or_else(|| PathBuf::from("recorder"));
-    if args.agents != AgentsMode::InProcess && !recorder_bin.is_file() {
+    if mode != AgentsMode::InProcess && !recorder_bin.is_file() {
         return Err(CliError::Failed(format!(
             "recorder executable {} not found; build it (cargo build -p recorder) or pass --no-record",
             recorder_bin.display()
@@ -145,29 +149,66 @@ fn record(args: &RunArgs, scenario: &Scenario) -> Result<Option<RecordRequest>, 
     }))
 }
 
-/// Where the agents run and what carries their messages.
-fn agents(args: &RunArgs, n: usize) -> Result<Agents, CliError> {
-    let bad = |m: &str| Err(CliError::BadInput(m.into()));
-    match (args.transport, args.agents) {
-        (Transport::Zenoh, AgentsMode::InProcess) => {
-            bad("--transport zenoh carries agent processes; it cannot go with --agents in-process")
-        }
-        (Transport::Iceoryx2, AgentsMode::External) => {
-            bad("--agents external needs --transport zenoh (iceoryx2 agents share this host)")
-        }
-        (Transport::Iceoryx2, _) if args.listen.is_some() => {
-            bad("--listen needs --transport zenoh")
-        }
-        (Transport::Iceoryx2, AgentsMode::Process) => {
-            Ok(Agents::Process(process_plan(&args.process, n, args.quiet)?))
-        }
-        (Transport::Iceoryx2, AgentsMode::InProcess) => Ok(Agents::InProcess),
-        (Transport::Zenoh, mode) => zenoh_plan(args, n, mode == AgentsMode::External),
+/// The transport (`--transport`, or the table's default for `--agents`) and where its
+/// agents run (`--agents`, or the transport's first), refused when they do not go together.
+fn transport(args: &RunArgs) -> Result<(&'static dyn Transport, AgentsMode), CliError> {
+    let t = args
+        .transport
+        .unwrap_or_else(|| table::default_for(args.agents.unwrap_or(AgentsMode::Process)));
+    let mode = args.agents.unwrap_or(t.modes()[0]);
+    if !t.modes().contains(&mode) {
+        let carried: Vec<&str> = t.modes().iter().map(|m| m.name()).collect();
+        return Err(CliError::BadInput(format!(
+            "--agents {m} needs --transport {needs}: --transport {t} carries {carried} agents, \
+             it cannot go with --agents {m}",
+            m = mode.name(),
+            needs = table::carriers(mode),
+            t = t.id(),
+            carried = carried.join(" or "),
+        )));
+    }
+    match t.missing() {
+        Some(why) => Err(CliError::BadInput(why.into())),
+        None => Ok((t, mode)),
     }
 }
 
-/// `--transport zenoh`: spawned agents connect to the listen endpoint on this host;
-/// external ones are waited for on `--listen`.
+/// What the transport needs to start the agents: process options for agent processes,
+/// endpoints for a transport that listens.
+fn agents(
+    args: &RunArgs,
+    transport: &'static dyn Transport,
+    mode: AgentsMode,
+    n: usize,
+) -> Result<Agents, CliError> {
+    if args.listen.is_some() && !transport.listens() {
+        return Err(CliError::BadInput(format!(
+            "--listen needs --transport {}",
+            table::names_where(|t| t.listens())
+        )));
+    }
+    let external = mode == AgentsMode::External;
+    let endpoints = match transport.listens() {
+        true => Some(endpoints(args, external)?),
+        false => None,
+    };
+    let process = match mode {
+        AgentsMode::InProcess => None,
+        AgentsMode::Process => Some(process_plan(&args.process, n, args.quiet)?),
+        AgentsMode::External => {
+            refuse_spawn_flags(&args.process)?;
+            let listen = endpoints.as_ref().map_or("", |e| e.listen.as_str());
+            Some(external_plan(args, n, listen)?)
+        }
+    };
+    Ok(Agents {
+        transport,
+        mode,
+        process,
+        endpoints,
+    })
+}
+
 /// Flags about starting agents mean nothing when the server starts none: refused, not ignored.
 fn refuse_spawn_flags(p: &super::args::ProcessArgs) -> Result<(), CliError> {
     let given = [
@@ -185,10 +226,9 @@ fn refuse_spawn_flags(p: &super::args::ProcessArgs) -> Result<(), CliError> {
     }
 }
 
-fn zenoh_plan(args: &RunArgs, n: usize, external: bool) -> Result<Agents, CliError> {
-    if !zenoh::AVAILABLE {
-        return Err(CliError::BadInput(zenoh::MISSING.into()));
-    }
+/// A listening transport's endpoints: `--listen` (checked, and refused beyond loopback
+/// unless `--insecure`), else for spawned agents a free port on loopback.
+fn endpoints(args: &RunArgs, external: bool) -> Result<Endpoints, CliError> {
     let listen = match (&args.listen, external) {
         (Some(l), _) => l.clone(),
         (None, true) => {
@@ -202,35 +242,30 @@ fn zenoh_plan(args: &RunArgs, n: usize, external: bool) -> Result<Agents, CliErr
     };
     zenoh::check_endpoint("--listen", &listen).map_err(CliError::BadInput)?;
     zenoh::check_exposure(&listen, args.insecure).map_err(CliError::BadInput)?;
-    if external {
-        refuse_spawn_flags(&args.process)?;
-    }
-    let process = if external {
-        let mut p = ProcessOptions::new(
-            run_id(args.process.run_id.as_deref())?,
-            "robot-agent".into(),
-            n,
-        );
-        p.tick_timeout = Duration::from_millis(args.process.tick_timeout_ms);
-        if let Some(s) = args.process.join_timeout_s {
-            p.join_timeout = Duration::from_secs_f64(s);
-        }
-        if !args.quiet {
-            eprintln!(
-                "run {}: waiting for {n} agents on {listen}: robot-agent --connect tcp/<this host>:<port> --run {} --id K",
-                p.run, p.run
-            );
-        }
-        p
-    } else {
-        process_plan(&args.process, n, args.quiet)?
-    };
-    Ok(Agents::Zenoh(ZenohOptions {
-        process,
+    Ok(Endpoints {
         connect: zenoh::local_connect(&listen),
         listen,
-        external,
-    }))
+    })
+}
+
+/// External agents: the run id and timeouts they are waited for with; the server starts none.
+fn external_plan(args: &RunArgs, n: usize, listen: &str) -> Result<ProcessOptions, CliError> {
+    let mut p = ProcessOptions::new(
+        run_id(args.process.run_id.as_deref())?,
+        "robot-agent".into(),
+        n,
+    );
+    p.tick_timeout = Duration::from_millis(args.process.tick_timeout_ms);
+    if let Some(s) = args.process.join_timeout_s {
+        p.join_timeout = Duration::from_secs_f64(s);
+    }
+    if !args.quiet {
+        eprintln!(
+            "run {}: waiting for {n} agents on {listen}: robot-agent --connect tcp/<this host>:<port> --run {} --id K",
+            p.run, p.run
+        );
+    }
+    Ok(p)
 }
 
 fn process_plan(p: &ProcessArgs, n: usize, quiet: bool) -> Result<ProcessOptions, CliError> {

@@ -14,7 +14,7 @@ use crate::sim::classify::Outcome;
 use crate::sim::digest::Digest;
 use crate::sim::{Simulation, StepError};
 use crate::transport::run_dir::RunDir;
-use crate::transport::{AgentLink, InProcess, LinkError, ProcessAgents, ProcessOptions};
+use crate::transport::{AgentLink, LinkError};
 use frames::FrameRecorder;
 use observe::{AgentCounts, Observers, ProgressObserver, Staleness};
 use outcome_observers::{ContactObserver, SettlingObserver};
@@ -30,9 +30,7 @@ use std::time::Duration;
 use summary::RunSummary;
 
 pub use observe::{Observer, ProgressSink, Silent, WallClock};
-pub use plan::{
-    Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Timing, Transport,
-};
+pub use plan::{Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan, Timing};
 
 /// A run that could not be carried out (exit code 1); bad input is refused before a run.
 #[derive(Debug, thiserror::Error)]
@@ -66,9 +64,7 @@ fn settings(plan: &RunPlan) -> BTreeMap<String, String> {
     let mut m = BTreeMap::new();
     m.insert("agents".into(), plan.agents_mode().name().into());
     m.insert("mode".into(), plan.timing.name().into());
-    if plan.transport() != Transport::Iceoryx2 {
-        m.insert("transport".into(), plan.transport().name().into());
-    }
+    m.insert("transport".into(), plan.agents.transport.id().name().into());
     if let Some(run) = plan.run_id() {
         m.insert("run_id".into(), run.to_string());
     }
@@ -123,21 +119,29 @@ impl HeldLive {
 }
 
 /// Carries out `plan`; with `--live-hold` the live view is handed back still serving.
+/// The plan's transport opens the link; agent processes get a run folder and a recorder
+/// process, agents inside the server an in-process recording.
 pub fn run_keeping_live(
     plan: &RunPlan,
     progress: &mut dyn ProgressSink,
 ) -> Result<Finished, RunError> {
-    if let Some(z) = plan.zenoh_options() {
-        return run_zenoh(plan, z, progress);
+    if let Some(why) = plan.agents.transport.missing() {
+        return Err(RunError::Agents(LinkError(why.into())));
     }
-    match plan.process_options() {
-        None => run_in_process(plan, progress),
-        Some(p) => run_processes(plan, p, progress),
+    let open = |configs: &[AgentConfig]| plan.agents.open(configs, plan.lockstep(), &plan.workers);
+    match &plan.agents.process {
+        None => run_in_server(plan, open, progress),
+        Some(p) => run_with_agent_processes(plan, &p.run, p.join_timeout, open, progress),
     }
 }
 
-fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Finished, RunError> {
-    let mut link = InProcess::with_workers(&plan.scenario.agent_configs(), plan.workers.clone());
+/// A run whose agents live inside the server: the recording is written here.
+fn run_in_server(
+    plan: &RunPlan,
+    open: impl FnOnce(&[AgentConfig]) -> Result<Box<dyn AgentLink>, LinkError>,
+    progress: &mut dyn ProgressSink,
+) -> Result<Finished, RunError> {
+    let mut link = open(&plan.scenario.agent_configs()).map_err(RunError::Agents)?;
     let info = || run_info(plan);
     let live = start_live(plan, info())?;
     let mut rec = match &plan.record {
@@ -151,23 +155,12 @@ fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Fin
         live: live.as_ref(),
     };
     let sink = tee.is_active().then_some(&mut tee as &mut dyn FrameSink);
-    let mut summary = run_with_link(plan, &mut link, sink, progress)?;
+    let mut summary = run_with_link(plan, link.as_mut(), sink, progress)?;
+    summary.teardown = link.shut_down();
     if let Some(r) = rec.as_mut() {
         summary.recorder = r.finish().map_err(RunError::Record)?;
     }
     Ok(end_live(plan, live, summary))
-}
-
-fn run_processes(
-    plan: &RunPlan,
-    p: ProcessOptions,
-    progress: &mut dyn ProgressSink,
-) -> Result<Finished, RunError> {
-    let (run, join_timeout) = (p.run.clone(), p.join_timeout);
-    let start = |configs: &[AgentConfig]| -> Result<Box<dyn AgentLink>, LinkError> {
-        Ok(Box::new(ProcessAgents::start(configs, p)?))
-    };
-    run_with_agent_processes(plan, &run, join_timeout, start, progress)
 }
 
 /// A run whose agents are processes (here over iceoryx2, or anywhere over Zenoh): the run
@@ -236,29 +229,6 @@ fn start_live(plan: &RunPlan, info: WorldInfo) -> Result<Option<LiveServer>, Run
         live.addr()
     );
     Ok(Some(live))
-}
-
-/// Agents over Zenoh; the recorder, on the server's host, still reads frames over iceoryx2.
-fn run_zenoh(
-    plan: &RunPlan,
-    z: crate::transport::ZenohOptions,
-    progress: &mut dyn ProgressSink,
-) -> Result<Finished, RunError> {
-    #[cfg(feature = "zenoh")]
-    {
-        let (run, join_timeout) = (z.process.run.clone(), z.process.join_timeout);
-        let start = |configs: &[AgentConfig]| -> Result<Box<dyn AgentLink>, LinkError> {
-            Ok(Box::new(crate::transport::ZenohAgents::start(configs, z)?))
-        };
-        run_with_agent_processes(plan, &run, join_timeout, start, progress)
-    }
-    #[cfg(not(feature = "zenoh"))]
-    {
-        let _ = (plan, z, progress);
-        Err(RunError::Agents(LinkError(
-            crate::transport::zenoh::MISSING.into(),
-        )))
-    }
 }
 
 /// Runs `scenario` through any agent link: the tick pipeline, its observers and pacing.
@@ -388,9 +358,9 @@ mod tests {
     #[test]
     fn an_agent_command_is_what_the_recording_and_summary_name() {
         let mut plan = RunPlan::in_process(fig6());
-        let mut p = ProcessOptions::new(RunId::fresh(), "python3".into(), 1);
+        let mut p = crate::transport::ProcessOptions::new(RunId::fresh(), "python3".into(), 1);
         p.agent_cmd = Some("python3 myctl.py --gain 2".into());
-        plan.agents = Agents::Process(p);
+        plan.agents = Agents::process(p);
         assert_eq!(plan.controller(), summary::RunController::Custom);
         let info = run_info(&plan);
         assert_eq!(info.controller, "custom");

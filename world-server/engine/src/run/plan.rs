@@ -5,7 +5,7 @@
 use crate::run::summary::RunController;
 use crate::scenario::Scenario;
 use crate::sim::settling::StopWhen;
-use crate::transport::{ProcessOptions, ZenohOptions};
+pub use crate::transport::{Agents, AgentsMode};
 use crate::workers::Workers;
 use recorder::RecordOptions;
 use serde::Serialize;
@@ -15,29 +15,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
-
-/// Where the agents run (the summary's `agents`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum AgentsMode {
-    /// One robot-agent process per robot, over iceoryx2.
-    Process,
-    /// The agents' library called inside the server.
-    InProcess,
-    /// Zenoh only: agents started elsewhere (`robot-agent --connect`), waited for.
-    External,
-}
-
-/// What carries the messages between the server and agent processes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Transport {
-    /// Shared memory on this host (the default).
-    #[default]
-    Iceoryx2,
-    /// Zenoh over TCP: agents on this or other hosts (cargo feature `zenoh`).
-    Zenoh,
-}
 
 /// How ticks are paced (the summary's `mode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -49,30 +26,10 @@ pub enum Timing {
     Realtime,
 }
 
-crate::run::summary::named_enum!(AgentsMode {
-    Process => "process",
-    InProcess => "in-process",
-    External => "external",
-});
-crate::run::summary::named_enum!(Transport {
-    Iceoryx2 => "iceoryx2",
-    Zenoh => "zenoh",
-});
 crate::run::summary::named_enum!(Timing {
     Lockstep => "lockstep",
     Realtime => "realtime",
 });
-
-#[derive(Debug, Clone)]
-pub enum Agents {
-    InProcess,
-    /// How to start the agent processes; its `lockstep` is set from the plan's timing by
-    /// [`RunPlan::process_options`].
-    Process(ProcessOptions),
-    /// Agent processes over Zenoh, spawned here or external; its `process.lockstep` is set
-    /// from the plan's timing too.
-    Zenoh(ZenohOptions),
-}
 
 /// Where and how to record.
 #[derive(Debug, Clone)]
@@ -130,7 +87,7 @@ impl RunPlan {
     pub fn in_process(scenario: Scenario) -> Self {
         Self {
             scenario,
-            agents: Agents::InProcess,
+            agents: Agents::in_process(),
             timing: Timing::Lockstep,
             record: None,
             live: None,
@@ -148,51 +105,12 @@ impl RunPlan {
     }
 
     pub fn agents_mode(&self) -> AgentsMode {
-        match &self.agents {
-            Agents::InProcess => AgentsMode::InProcess,
-            Agents::Process(_) => AgentsMode::Process,
-            Agents::Zenoh(z) if z.external => AgentsMode::External,
-            Agents::Zenoh(_) => AgentsMode::Process,
-        }
-    }
-
-    pub fn transport(&self) -> Transport {
-        match self.agents {
-            Agents::Zenoh(_) => Transport::Zenoh,
-            _ => Transport::Iceoryx2,
-        }
-    }
-
-    /// The transport's options for this plan: built here only, lockstep from the timing.
-    pub fn process_options(&self) -> Option<ProcessOptions> {
-        match &self.agents {
-            Agents::Process(p) => Some(ProcessOptions {
-                lockstep: self.lockstep(),
-                ..p.clone()
-            }),
-            Agents::InProcess | Agents::Zenoh(_) => None,
-        }
-    }
-
-    /// The Zenoh transport's options for this plan, lockstep from the timing.
-    pub fn zenoh_options(&self) -> Option<ZenohOptions> {
-        match &self.agents {
-            Agents::Zenoh(z) => {
-                let mut z = z.clone();
-                z.process.lockstep = self.lockstep();
-                Some(z)
-            }
-            _ => None,
-        }
+        self.agents.mode
     }
 
     /// `--agent-cmd` verbatim, when it started the agents.
     pub fn agent_cmd(&self) -> Option<&str> {
-        match &self.agents {
-            Agents::Process(p) => p.agent_cmd.as_deref(),
-            Agents::Zenoh(z) if !z.external => z.process.agent_cmd.as_deref(),
-            Agents::Zenoh(_) | Agents::InProcess => None,
-        }
+        self.agents.agent_cmd()
     }
 
     /// What moved the robots: the scenario's controller, or `custom` under `--agent-cmd`.
@@ -200,12 +118,8 @@ impl RunPlan {
         RunController::new(self.scenario.controller.kind, self.agent_cmd())
     }
 
-    /// The iceoryx2 run id (process runs).
+    /// The run id of agent processes (process runs).
     pub fn run_id(&self) -> Option<&RunId> {
-        match &self.agents {
-            Agents::Process(p) => Some(&p.run),
-            Agents::Zenoh(z) => Some(&z.process.run),
-            Agents::InProcess => None,
-        }
+        self.agents.run_id()
     }
 }

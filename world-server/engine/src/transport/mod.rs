@@ -11,6 +11,7 @@ mod in_process;
 mod process;
 mod roster;
 pub mod run_dir;
+pub mod table;
 pub mod zenoh;
 
 #[cfg(feature = "zenoh")]
@@ -20,6 +21,7 @@ pub use in_process::InProcess;
 pub use process::{
     MAX_PROCESS_AGENTS, ProcessAgents, ProcessOptions, default_join_timeout, process_agent_limit,
 };
+pub use table::{Agents, AgentsMode, Endpoints, Transport};
 
 /// The transport could not carry out a tick.
 #[derive(Debug, thiserror::Error)]

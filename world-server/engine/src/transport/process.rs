@@ -7,26 +7,44 @@
 //! Lockstep waits (event-driven, with a per-tick timeout) for every live agent; realtime
 //! takes the newest command it has.
 
-use super::roster::{self, State};
+use super::roster::{self, AgentSlot, State};
+use super::table::{AgentsMode, Opening, Transport};
 use super::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
 use crate::transport::run_dir;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::prelude::*;
-use shared_types::children;
 use shared_types::contract::{self, AgentEvent, AgentEventKind, Control, Ipc, ServerPorts, Side};
 use shared_types::services::RunId;
+use shared_types::transport::{ICEORYX2, TransportId};
 use shared_types::{AgentConfig, Command, Sensing};
 use std::path::PathBuf;
-use std::process::{Child, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 /// How often a joining run looks for agents that exited before joining.
 const JOIN_POLL: Duration = Duration::from_millis(50);
 
-/// Environment variables that tell every spawned agent its run and robot (they are also
-/// passed as `--run ID --id N`).
-pub const AGENT_RUN_ENV: &str = "RENDEZVOUS_RUN_ID";
-pub const AGENT_ID_ENV: &str = "RENDEZVOUS_ROBOT_ID";
+/// The table's row for agent processes over iceoryx2 (the default transport).
+pub struct Iceoryx2;
+
+impl Transport for Iceoryx2 {
+    fn id(&self) -> TransportId {
+        ICEORYX2
+    }
+    fn about(&self) -> &'static str {
+        "shared memory between processes on this host"
+    }
+    fn modes(&self) -> &'static [AgentsMode] {
+        &[AgentsMode::Process]
+    }
+    fn open(
+        &self,
+        configs: &[AgentConfig],
+        how: &Opening<'_>,
+    ) -> Result<Box<dyn AgentLink>, LinkError> {
+        Ok(Box::new(ProcessAgents::start(configs, how.process()?)?))
+    }
+}
 
 /// How the server starts and waits for its agents.
 #[derive(Debug, Clone)]
@@ -156,65 +174,13 @@ fn ensure_fd_limit(agents: usize) -> Result<(), LinkError> {
     )))
 }
 
-/// Stack of a thread that forwards one agent's stderr: it holds a line buffer, nothing more.
-const STDERR_THREAD_STACK: usize = 64 * 1024;
-
-/// Copies agent `robot`'s stderr to the server's, whole line by whole line, each prefixed
-/// with `[robot K] `, so the lines of many agents never interleave mid-line. The thread
-/// ends when the agent closes its stderr (it exits).
-pub(super) fn forward_stderr(robot: usize, pipe: std::process::ChildStderr) {
-    let run = move || {
-        use std::io::{BufRead, Write};
-        let mut reader = std::io::BufReader::new(pipe);
-        let mut line = Vec::new();
-        loop {
-            line.clear();
-            match reader.read_until(b'\n', &mut line) {
-                Ok(0) | Err(_) => return,
-                Ok(_) => {}
-            }
-            let text = String::from_utf8_lossy(&line);
-            let text = text.trim_end_matches(['\n', '\r']);
-            // One locked write per line: other threads' lines go before or after it.
-            let _ = writeln!(std::io::stderr().lock(), "[robot {robot}] {text}");
-        }
-    };
-    let spawned = std::thread::Builder::new()
-        .name(format!("agent-{robot}-stderr"))
-        .stack_size(STDERR_THREAD_STACK)
-        .spawn(run);
-    if let Err(e) = spawned {
-        eprintln!("warning: cannot forward robot {robot}'s stderr: {e}");
-    }
-}
-
-/// How long stopped agents may take, all together, to exit before they are killed.
-pub(super) fn stop_grace(agents: usize) -> Duration {
-    Duration::from_secs(1) + Duration::from_millis(2) * agents as u32
-}
-
-struct Robot {
+/// What iceoryx2 keeps per robot besides its [`AgentSlot`].
+struct Ports {
     ports: ServerPorts,
     config: AgentConfig,
-    child: Option<Child>,
-    state: State,
-    /// Realtime: the newest command received.
-    latest: Option<Command>,
-    /// Agents started for this robot so far (a restart makes it 2 or more).
-    starts: u32,
 }
 
-impl roster::Slot for Robot {
-    fn state(&self) -> State {
-        self.state
-    }
-    fn child(&mut self) -> &mut Option<Child> {
-        &mut self.child
-    }
-    fn latest(&self) -> Option<Command> {
-        self.latest
-    }
-}
+type Robot = AgentSlot<Ports>;
 
 /// The run's agents; dropping it stops and reaps them.
 pub struct ProcessAgents {
@@ -353,14 +319,7 @@ impl Session {
         for c in configs {
             let ports =
                 ServerPorts::create(&me.node, &me.opts.run, c.robot_id, n).map_err(err("start"))?;
-            me.robots.push(Robot {
-                ports,
-                config: *c,
-                child: None,
-                state: State::Joining,
-                latest: None,
-                starts: 0,
-            });
+            me.robots.push(Robot::new(Ports { ports, config: *c }));
             let i = me.robots.len() - 1;
             if !me.opts.spawn_skip.contains(&(i as u32)) {
                 me.spawn(i)?;
@@ -375,34 +334,16 @@ impl Session {
         Ok(me)
     }
 
-    /// Starts robot `i`'s agent in a process group of its own, handing it the join timeout.
-    /// Its control publisher is taken first (a restarted agent needs its configuration).
+    /// Starts robot `i`'s agent ([`roster::spawn_agent`]). Its control publisher is taken
+    /// first (a restarted agent needs its configuration).
     fn spawn(&mut self, i: usize) -> Result<(), LinkError> {
         self.robots[i]
+            .link
             .ports
             .acquire_control(&self.node, &self.opts.run)
             .map_err(err(format!("control service of robot {i}")))?;
-        let bin = &self.opts.agent_bin;
-        let mut cmd = std::process::Command::new(bin);
-        cmd.args(&self.opts.agent_args)
-            .args(["--run", self.opts.run.as_str(), "--id", &i.to_string()])
-            .arg("--join-timeout")
-            .arg(self.opts.join_timeout.as_secs_f64().to_string())
-            .env(AGENT_RUN_ENV, self.opts.run.as_str())
-            .env(AGENT_ID_ENV, i.to_string())
-            .stdin(Stdio::null())
-            .stderr(Stdio::piped());
-        let mut child = children::own_process_group(&mut cmd)
-            .spawn()
-            .map_err(err(format!("cannot start agent {i} ({})", bin.display())))?;
-        if let Some(pipe) = child.stderr.take() {
-            forward_stderr(i, pipe);
-        }
-        let r = &mut self.robots[i];
-        r.child = Some(child);
-        r.starts += 1;
-        r.state = State::Joining;
-        r.latest = None;
+        let child = roster::spawn_agent(&self.opts, i, &[])?;
+        self.robots[i].spawned(child);
         Ok(())
     }
 
@@ -493,14 +434,18 @@ impl Session {
         };
         match e.kind {
             AgentEventKind::Attached if r.state == State::Joining => {
-                r.ports
-                    .send_control(&self.node, &self.opts.run, Control::configure(r.config))
+                r.link
+                    .ports
+                    .send_control(
+                        &self.node,
+                        &self.opts.run,
+                        Control::configure(r.link.config),
+                    )
                     .map_err(err(format!("configuring agent {id}")))?;
             }
             AgentEventKind::Joined if r.state == State::Joining => {
-                r.state = State::Live;
-                r.ports.release_control();
-                if r.starts > 1 {
+                r.link.ports.release_control();
+                if r.joined() {
                     self.events.push(LinkEvent {
                         robot: id as u32,
                         kind: LinkEventKind::Up,
@@ -525,9 +470,7 @@ impl Session {
                 None => false,
             };
             if exited && r.state != State::Down {
-                r.child = None;
-                r.state = State::Down;
-                r.latest = None;
+                r.down();
                 any_dead = true;
                 self.events.push(LinkEvent {
                     robot: i as u32,
@@ -559,6 +502,7 @@ fn read_commands(
 ) -> Result<usize, LinkError> {
     let mut arrived = 0;
     while let Some(s) = r
+        .link
         .ports
         .commands
         .receive()
@@ -587,7 +531,7 @@ impl Session {
         let mut pending = 0usize;
         for (r, s) in self.robots.iter_mut().zip(sensing) {
             if r.state == State::Live {
-                r.ports.send_sensing(*s).map_err(err("tick"))?;
+                r.link.ports.send_sensing(*s).map_err(err("tick"))?;
                 pending += 1;
             }
         }
@@ -655,7 +599,7 @@ impl Session {
             return None;
         }
         let start = Instant::now();
-        let deadline = start + stop_grace(self.robots.len());
+        let deadline = start + roster::stop_grace(self.robots.len());
         let exited = self.stop_all(deadline);
         let left = deadline.saturating_duration_since(Instant::now());
         let reaped = roster::reap_spawned(&mut self.robots, left);
@@ -685,6 +629,7 @@ impl Session {
             {
                 let r = &mut self.robots[i];
                 let _ = r
+                    .link
                     .ports
                     .send_control(&self.node, &self.opts.run, Control::stop());
                 match r.child {
@@ -693,12 +638,12 @@ impl Session {
                 }
             }
             let before = stopping.len();
-            stopping.retain(|&(i, _)| !self.robots[i].exited_after_stop());
+            stopping.retain(|&(i, _)| !exited_after_stop(&mut self.robots[i]));
             exited += before - stopping.len();
             stopping.retain(|&(i, sent)| {
                 let waiting = sent.elapsed() < STOP_PATIENCE;
                 if !waiting {
-                    self.robots[i].ports.release_control();
+                    self.robots[i].link.ports.release_control();
                 }
                 waiting
             });
@@ -717,17 +662,16 @@ impl Session {
     }
 }
 
-impl Robot {
-    /// Whether the spawned agent has exited (reaped here); its control publisher is let go.
-    fn exited_after_stop(&mut self) -> bool {
-        let gone = self
-            .child
-            .as_mut()
-            .is_none_or(|c| !matches!(c.try_wait(), Ok(None)));
-        if gone {
-            self.child = None;
-            self.ports.release_control();
-        }
-        gone
+/// Whether robot `r`'s spawned agent has exited (reaped here); its control publisher is let
+/// go.
+fn exited_after_stop(r: &mut Robot) -> bool {
+    let gone = r
+        .child
+        .as_mut()
+        .is_none_or(|c| !matches!(c.try_wait(), Ok(None)));
+    if gone {
+        r.child = None;
+        r.link.ports.release_control();
     }
+    gone
 }

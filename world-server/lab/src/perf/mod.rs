@@ -296,7 +296,7 @@ fn project_with(
 ) -> Result<rendezvous_engine::run::summary::RunSummary, String> {
     let sc = swarm(n, seconds, 1)?;
     let plan = RunPlan {
-        agents: Agents::Process(process_opts(spec, RunId::fresh(), false, n)),
+        agents: Agents::process(process_opts(spec, RunId::fresh(), false, n)),
         timing,
         record,
         ..RunPlan::in_process(sc)

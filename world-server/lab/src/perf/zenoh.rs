@@ -152,14 +152,14 @@ fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Meas
     p.join_timeout = Duration::from_secs(30) + Duration::from_millis(100) * n as u32;
     let agents = if zenoh {
         let listen = z::free_loopback_endpoint()?;
-        Agents::Zenoh(ZenohOptions {
+        Agents::zenoh(ZenohOptions {
             process: p,
             connect: listen.clone(),
             listen,
             external: false,
         })
     } else {
-        Agents::Process(p)
+        Agents::process(p)
     };
     let plan = RunPlan {
         agents,

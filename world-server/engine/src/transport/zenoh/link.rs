@@ -2,13 +2,10 @@
 
 use super::ZenohOptions;
 use super::session::{Declared, Incoming};
-use crate::transport::process::{forward_stderr, stop_grace};
-use crate::transport::roster::{self, State};
+use crate::transport::roster::{self, AgentSlot, State};
 use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
-use shared_types::children;
 use shared_types::wire;
 use shared_types::{AgentConfig, Command, Sensing};
-use std::process::{Child, Stdio};
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
@@ -17,29 +14,13 @@ use zenoh::Wait;
 /// How often a joining run looks for spawned agents that exited before joining.
 const JOIN_POLL: Duration = Duration::from_millis(50);
 
-struct Robot {
-    state: State,
-    /// Has been live before: its next token is an `Up`.
-    was_live: bool,
-    /// The agent this server spawned (none for external agents).
-    child: Option<Child>,
-    /// Realtime: the newest command received.
-    latest: Option<Command>,
+/// What Zenoh keeps per robot besides its [`AgentSlot`].
+struct Pending {
     /// Lockstep: sent this tick's sensing, its command not in yet.
     pending: bool,
 }
 
-impl roster::Slot for Robot {
-    fn state(&self) -> State {
-        self.state
-    }
-    fn child(&mut self) -> &mut Option<Child> {
-        &mut self.child
-    }
-    fn latest(&self) -> Option<Command> {
-        self.latest
-    }
-}
+type Robot = AgentSlot<Pending>;
 
 /// The run's agents over Zenoh; dropping it stops them (and reaps those it spawned).
 pub struct ZenohAgents {
@@ -67,13 +48,7 @@ impl ZenohAgents {
         let declared = Declared::open(&run, &opts.listen, Arc::new(configs.to_vec()), tx)?;
         let robots = configs
             .iter()
-            .map(|_| Robot {
-                state: State::Joining,
-                was_live: false,
-                child: None,
-                latest: None,
-                pending: false,
-            })
+            .map(|_| Robot::new(Pending { pending: false }))
             .collect();
         let mut me = Self {
             opts,
@@ -105,28 +80,9 @@ impl ZenohAgents {
 
     /// Starts robot `i`'s agent here, connecting to this server's endpoint.
     fn spawn(&mut self, i: usize) -> Result<(), LinkError> {
-        let p = &self.opts.process;
-        let mut cmd = std::process::Command::new(&p.agent_bin);
-        cmd.args(&p.agent_args)
-            .args(["--connect", &self.opts.connect])
-            .args(["--run", p.run.as_str(), "--id", &i.to_string()])
-            .arg("--join-timeout")
-            .arg(p.join_timeout.as_secs_f64().to_string())
-            .stdin(Stdio::null())
-            .stderr(Stdio::piped());
-        let mut child = children::own_process_group(&mut cmd).spawn().map_err(|e| {
-            LinkError(format!(
-                "cannot start agent {i} ({}): {e}",
-                p.agent_bin.display()
-            ))
-        })?;
-        if let Some(pipe) = child.stderr.take() {
-            forward_stderr(i, pipe);
-        }
-        let r = &mut self.robots[i];
-        r.child = Some(child);
-        r.state = State::Joining;
-        r.latest = None;
+        let connect = ["--connect", self.opts.connect.as_str()];
+        let child = roster::spawn_agent(&self.opts.process, i, &connect)?;
+        self.robots[i].spawned(child);
         Ok(())
     }
 
@@ -200,9 +156,9 @@ impl ZenohAgents {
                 }
                 r.latest = Some(c);
                 match commands.get_mut(c.robot_id as usize) {
-                    Some(slot @ None) if c.tick == tick && r.pending => {
+                    Some(slot @ None) if c.tick == tick && r.link.pending => {
                         *slot = Some(c);
-                        r.pending = false;
+                        r.link.pending = false;
                         1
                     }
                     _ => 0,
@@ -229,15 +185,12 @@ impl ZenohAgents {
         if r.state == State::Live {
             return;
         }
-        r.state = State::Live;
-        r.latest = None;
-        if r.was_live {
+        if r.joined() {
             self.events.push(LinkEvent {
                 robot: k,
                 kind: LinkEventKind::Up,
             });
         }
-        r.was_live = true;
     }
 
     /// Robot `k`'s agent left: the robot holds still; with `restart`, a spawned agent is
@@ -251,10 +204,8 @@ impl ZenohAgents {
         if r.state != State::Live {
             return 0;
         }
-        r.state = State::Down;
-        r.latest = None;
-        let was_pending = std::mem::take(&mut r.pending);
-        if let Some(mut c) = r.child.take() {
+        let was_pending = std::mem::take(&mut r.link.pending);
+        if let Some(mut c) = r.down() {
             let _ = c.kill();
             let _ = c.wait();
         }
@@ -280,14 +231,14 @@ impl ZenohAgents {
         }
         let mut pending = 0usize;
         for (i, s) in sensing.iter().enumerate() {
-            self.robots[i].pending = false;
+            self.robots[i].link.pending = false;
             if self.robots[i].state == State::Live {
                 wire::encode_sensing(s, &mut self.buf);
                 self.declared.sensing[i]
                     .put(self.buf.as_slice())
                     .wait()
                     .map_err(|e| LinkError(format!("sending robot {i}'s sensing: {e}")))?;
-                self.robots[i].pending = self.opts.process.lockstep;
+                self.robots[i].link.pending = self.opts.process.lockstep;
                 pending += 1;
             }
         }
@@ -310,10 +261,7 @@ impl ZenohAgents {
         roster::await_commands(pending, self.opts.process.tick_timeout, |left| {
             self.receive(left, tick, commands)
         })?;
-        let rejoining = self
-            .robots
-            .iter()
-            .any(|r| r.state == State::Joining && r.was_live);
+        let rejoining = self.robots.iter().any(AgentSlot::rejoining);
         if rejoining {
             self.wait_joined(Instant::now() + self.opts.process.join_timeout)?;
         }
@@ -358,7 +306,7 @@ impl AgentLink for ZenohAgents {
         for p in &self.declared.control {
             let _ = p.put(stop.as_slice()).wait();
         }
-        let grace = stop_grace(self.robots.len());
+        let grace = roster::stop_grace(self.robots.len());
         let deadline = start + grace;
         let reaped = roster::reap_spawned(&mut self.robots, grace);
         self.await_tokens_gone(deadline);

@@ -18,7 +18,57 @@ mod session;
 #[cfg(feature = "zenoh")]
 pub use link::ZenohAgents;
 
-use super::ProcessOptions;
+use super::table::{AgentsMode, Opening, Transport};
+use super::{AgentLink, LinkError, ProcessOptions};
+use shared_types::AgentConfig;
+use shared_types::transport::{TransportId, ZENOH};
+
+/// The table's row for agent processes over Zenoh, spawned here or external.
+pub struct Zenoh;
+
+impl Transport for Zenoh {
+    fn id(&self) -> TransportId {
+        ZENOH
+    }
+    fn about(&self) -> &'static str {
+        "TCP to agent processes on any host (cargo feature `zenoh`)"
+    }
+    fn modes(&self) -> &'static [AgentsMode] {
+        &[AgentsMode::Process, AgentsMode::External]
+    }
+    fn listens(&self) -> bool {
+        true
+    }
+    fn missing(&self) -> Option<&'static str> {
+        (!AVAILABLE).then_some(MISSING)
+    }
+    fn open(
+        &self,
+        configs: &[AgentConfig],
+        how: &Opening<'_>,
+    ) -> Result<Box<dyn AgentLink>, LinkError> {
+        let endpoints = how.agents.endpoints.clone().ok_or_else(|| {
+            LinkError("--transport zenoh needs the endpoints to listen on".into())
+        })?;
+        let opts = ZenohOptions {
+            process: how.process()?,
+            listen: endpoints.listen,
+            connect: endpoints.connect,
+            external: how.agents.mode == AgentsMode::External,
+        };
+        open_link(configs, opts)
+    }
+}
+
+#[cfg(feature = "zenoh")]
+fn open_link(configs: &[AgentConfig], opts: ZenohOptions) -> Result<Box<dyn AgentLink>, LinkError> {
+    Ok(Box::new(ZenohAgents::start(configs, opts)?))
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn open_link(_: &[AgentConfig], _: ZenohOptions) -> Result<Box<dyn AgentLink>, LinkError> {
+    Err(LinkError(MISSING.into()))
+}
 
 /// Whether this build carries the Zenoh transport.
 pub const AVAILABLE: bool = cfg!(feature = "zenoh");
