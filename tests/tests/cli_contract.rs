@@ -279,3 +279,30 @@ fn sigterm_stops_the_run_and_still_writes_the_summary() {
     assert!(s["ticks"].as_u64().unwrap() < 30_000);
     assert_eq!(s["per_robot"].as_array().unwrap().len(), 10);
 }
+
+/// `compare` was called `benchmark`, one word away from `bench` (the speed goals): the old
+/// name still runs the same comparison, and `--help` shows both.
+#[test]
+fn benchmark_is_still_the_old_name_of_compare() {
+    let tmp = Scratch::new("compare-alias");
+    let csv = |name: &str| {
+        let out = tmp.path(name);
+        succeed(
+            tool("world-server")
+                .args([name, "--families", "narrow", "--count", "1"])
+                .args(["--variants", "orca", "--duration", "2", "--quiet", "--out"])
+                .arg(&out),
+        );
+        std::fs::read_to_string(out.join("families.csv")).unwrap()
+    };
+    let compared = csv("compare");
+    assert!(compared.lines().count() > 1, "{compared}");
+    assert_eq!(csv("benchmark"), compared);
+    let help = succeed(tool("world-server").arg("--help"));
+    let help = String::from_utf8_lossy(&help.stdout);
+    let line = help
+        .lines()
+        .find(|l| l.trim_start().starts_with("compare"))
+        .unwrap_or_else(|| panic!("no compare in --help:\n{help}"));
+    assert!(line.contains("[aliases: benchmark]"), "{line}");
+}

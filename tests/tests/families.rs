@@ -1,6 +1,6 @@
 //! Map families (`world-server maps --family`) and the family benchmark: each family is
 //! deterministic per seed, its obstacles meet the parameters the issue states, `open` is
-//! byte for byte the original generator, and `benchmark --families` writes its tables.
+//! byte for byte the original generator, and `compare --families` writes its tables.
 
 use rendezvous_engine::geometry::{ObstacleMap, ObstacleSpec};
 use rendezvous_engine::scenario::{Overrides, Scenario};
@@ -279,7 +279,7 @@ fn family_benchmark_writes_a_table_per_family_and_overall() {
     let out = tmp.path("out");
     succeed(
         tool("world-server")
-            .args(["benchmark", "--families", "narrow,crowd", "--count", "2"])
+            .args(["compare", "--families", "narrow,crowd", "--count", "2"])
             .args([
                 "--variants",
                 "robust-nsb,orca",
@@ -309,7 +309,7 @@ fn family_benchmark_writes_a_table_per_family_and_overall() {
     );
     let bad = output(
         tool("world-server")
-            .args(["benchmark", "--families", "narrow", "--count", "0", "--out"])
+            .args(["compare", "--families", "narrow", "--count", "0", "--out"])
             .arg(&out),
     );
     assert_eq!(bad.status.code(), Some(2));
@@ -329,7 +329,7 @@ fn folder_benchmark_refuses_the_generated_map_flags() {
     for flag in ["--count", "--seed"] {
         let o = output(
             tool("world-server")
-                .args(["benchmark", flag, "3", "--quiet", "--out"])
+                .args(["compare", flag, "3", "--quiet", "--out"])
                 .arg(tmp.path("out"))
                 .arg(&maps),
         );

@@ -233,7 +233,7 @@ fn a_five_map_benchmark_reports_every_variant() {
     assert!(o.status.success());
     let out = dir.path("out");
     let o = succeed(tool("world-server").args([
-        "benchmark",
+        "compare",
         maps.to_str().unwrap(),
         "--quiet",
         "--jobs",

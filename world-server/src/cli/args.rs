@@ -52,12 +52,14 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
-    /// Run every map of a folder with every controller variant (in-process) and report how
-    /// often each brings every robot in without contact, and how the others fail.
+    /// Compare controllers: run every map of a folder with every controller variant
+    /// (in-process) and report how often each brings every robot in without contact, and how
+    /// the others fail (`benchmark` is its old name, still accepted).
     ///
     /// With `--families`, runs seeded maps of those families instead (generated in memory,
     /// the same as `maps --family`): one table per family and one overall.
-    Benchmark(BenchmarkArgs),
+    #[command(visible_alias = "benchmark")]
+    Compare(CompareArgs),
     /// Run one scenario over every combination of controllers, seeds, faults (delays, drop
     /// rates, noise levels, ...) and sensing ranges (in-process, lockstep), write `runs.csv`
     /// and plots. A flag left out keeps the scenario's value. `--shard I/N` runs one slice
@@ -105,9 +107,9 @@ pub enum Command {
     },
 }
 
-/// `world-server benchmark`'s flags: a folder of maps, or `--families` generated in memory.
+/// `world-server compare`'s flags: a folder of maps, or `--families` generated in memory.
 #[derive(clap::Args, Debug)]
-pub struct BenchmarkArgs {
+pub struct CompareArgs {
     /// Folder of scenario files (see `maps`); not with `--families`.
     #[arg(required_unless_present = "families", conflicts_with = "families")]
     pub dir: Option<PathBuf>,

@@ -8,7 +8,7 @@ pub(crate) mod report;
 pub mod sweep;
 
 use crate::cli::report::{Progress, table};
-use args::{Args, BenchmarkArgs, Command, RunArgs};
+use args::{Args, Command, CompareArgs, RunArgs};
 use printable::printable;
 use rendezvous_engine::run::{self as runner, Silent};
 use rendezvous_engine::scenario::{Overrides, Scenario, ScenarioError};
@@ -49,7 +49,7 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             rendezvous_lab::perf::floor_agent::main(&floor, agents, index).map_err(CliError::Failed)
         }
         Command::Sweep(c) => sweep::sweep_command(&c),
-        Command::Benchmark(b) => match &b.dir {
+        Command::Compare(b) => match &b.dir {
             Some(dir) => benchmark(dir, &b),
             None => benchmark_families(&b),
         },
@@ -209,8 +209,8 @@ pub fn maps(
     Ok(0)
 }
 
-/// `world-server benchmark DIR`: every map of the folder with every variant.
-pub fn benchmark(dir: &Path, args: &BenchmarkArgs) -> Result<u8, CliError> {
+/// `world-server compare DIR`: every map of the folder with every variant.
+pub fn benchmark(dir: &Path, args: &CompareArgs) -> Result<u8, CliError> {
     use rendezvous_lab::benchmark::{load_maps, rows, run_benchmark, table, write_outputs};
     if args.count.is_some() || args.seed.is_some() {
         return Err(CliError::BadInput(format!(
@@ -234,12 +234,12 @@ pub fn benchmark(dir: &Path, args: &BenchmarkArgs) -> Result<u8, CliError> {
     Ok(0)
 }
 
-/// `world-server benchmark --families`: seeded maps of each family with every variant, one
+/// `world-server compare --families`: seeded maps of each family with every variant, one
 /// table per family and one overall, each run judged by [`SummaryJudge`] (its window-based
 /// outcome and settling metrics; another [`rendezvous_lab::benchmark::families::Judge`] goes here).
 ///
 /// [`SummaryJudge`]: rendezvous_lab::benchmark::families::SummaryJudge
-pub fn benchmark_families(args: &BenchmarkArgs) -> Result<u8, CliError> {
+pub fn benchmark_families(args: &CompareArgs) -> Result<u8, CliError> {
     use rendezvous_lab::benchmark::families::{FamilyRequest, SummaryJudge, markdown, run_all};
     let (count, seed) = (args.count.unwrap_or(50), args.seed.unwrap_or(1));
     if count == 0 || count > 10_000 {
