@@ -12,6 +12,7 @@ mod process;
 mod roster;
 pub mod run_dir;
 pub mod table;
+mod threads;
 pub mod zenoh;
 
 #[cfg(feature = "zenoh")]

@@ -16,6 +16,7 @@ pub static TRANSPORTS: &[&dyn Transport] = &[
     &super::process::Iceoryx2,
     &super::in_process::Direct,
     &super::zenoh::Zenoh,
+    &super::threads::Threads,
 ];
 
 /// The transport `--transport` picks when it is left out: iceoryx2, or with `--agents
