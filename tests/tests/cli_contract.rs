@@ -304,5 +304,5 @@ fn benchmark_is_still_the_old_name_of_compare() {
         .lines()
         .find(|l| l.trim_start().starts_with("compare"))
         .unwrap_or_else(|| panic!("no compare in --help:\n{help}"));
-    assert!(line.contains("[aliases: benchmark]"), "{line}");
+    assert!(line.contains("[alias: benchmark]"), "{line}");
 }

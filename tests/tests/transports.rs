@@ -36,6 +36,9 @@ fn every_transport_is_a_transport_value_with_its_help() {
         .output()
         .unwrap();
     let help = String::from_utf8_lossy(&out.stdout);
+    let (_, help) = help
+        .split_once("--transport <TRANSPORT>")
+        .expect("run --help has --transport");
     for t in TRANSPORTS {
         let line = help
             .lines()
