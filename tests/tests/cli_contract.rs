@@ -306,3 +306,14 @@ fn benchmark_is_still_the_old_name_of_compare() {
         .unwrap_or_else(|| panic!("no compare in --help:\n{help}"));
     assert!(line.contains("[alias: benchmark]"), "{line}");
 }
+
+/// A command line that ran before the transport table: `--transport iceoryx2` (the default
+/// transport, written out) with `--agents in-process` still runs the agents in-process.
+#[test]
+fn the_default_transport_written_out_still_goes_with_in_process_agents() {
+    let dir = Scratch::new("iox-in-process");
+    let args = ["--transport", "iceoryx2", "--agents", "in-process", "--duration", "1"];
+    let s = run_summary(&dir, "fig6-modified-single", &args);
+    assert_eq!(s["agents"], "in-process");
+    assert_eq!(s["ticks"], 100);
+}

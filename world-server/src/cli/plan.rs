@@ -14,6 +14,7 @@ use rendezvous_engine::transport::{Transport, table};
 use rendezvous_engine::workers::Workers;
 use shared_types::sched::RtRequest;
 use shared_types::services::{self, RunId};
+use shared_types::transport::ICEORYX2;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -151,10 +152,15 @@ fn record(
 
 /// The transport (`--transport`, or the table's default for `--agents`) and where its
 /// agents run (`--agents`, or the transport's first), refused when they do not go together.
+/// `--transport iceoryx2 --agents in-process` kept its old meaning (in-process agents; the
+/// transport was ignored before in-process had a row of its own).
 fn transport(args: &RunArgs) -> Result<(&'static dyn Transport, AgentsMode), CliError> {
-    let t = args
-        .transport
-        .unwrap_or_else(|| table::default_for(args.agents.unwrap_or(AgentsMode::Process)));
+    let default = || table::default_for(args.agents.unwrap_or(AgentsMode::Process));
+    let t = match args.transport {
+        Some(t) if t.id() == ICEORYX2 && args.agents == Some(AgentsMode::InProcess) => default(),
+        Some(t) => t,
+        None => default(),
+    };
     let mode = args.agents.unwrap_or(t.modes()[0]);
     if !t.modes().contains(&mode) {
         let carried: Vec<&str> = t.modes().iter().map(|m| m.name()).collect();
