@@ -2,17 +2,21 @@
 //! [`maps`] (seeded benchmark maps and their families), [`benchmark`] (controllers compared
 //! on a folder of maps or on map families), [`sweep`] (fault and parameter sweeps, their
 //! axes, plots and shards), [`perf`] (`world-server bench`: the engine against a bare
-//! iceoryx2 floor, and the Zenoh rows). [`netns`] makes network-namespace pairs (the bench's
+//! iceoryx2 floor, and the Zenoh rows), [`study`] (`world-server study robustness`: each
+//! controller over sensing delay x command loss, resumable). [`plots`] draws the heatmaps
+//! the study (and sweeps) share; [`netns`] makes network-namespace pairs (the bench's
 //! veth row and the Zenoh tests); [`pool`] runs work items on a few threads.
 //!
 //! Layout, top to bottom (a module uses only those below it; `tests/tests/layers.rs` checks
-//! it): `perf`, `sweep` > `benchmark` > `maps`, `netns`, `pool`.
+//! it): `perf`, `study`, `sweep` > `benchmark` > `maps`, `netns`, `plots`, `pool`.
 
 pub mod benchmark;
 pub mod maps;
 pub mod netns;
 pub mod perf;
+pub mod plots;
 pub mod pool;
+pub mod study;
 pub mod sweep;
 
 /// What a clean-up of a killed bench's leftovers did: the names removed, and those it could not remove.

@@ -62,6 +62,9 @@ pub enum Command {
     /// and plots. A flag left out keeps the scenario's value. `--shard I/N` runs one slice
     /// of the points; `sweep merge DIR...` merges the slices.
     Sweep(SweepCommand),
+    /// Studies over map families, controllers and faults (in-process, resumable folders).
+    #[command(subcommand)]
+    Study(rendezvous_lab::study::StudyCommand),
     /// Measure the performance goals against baselines measured in the same run, and print a
     /// table (ratios, not absolute times, are what survives a noisy machine).
     Bench {

@@ -5,6 +5,7 @@ mod maps_dir;
 mod plan;
 mod printable;
 pub(crate) mod report;
+mod study;
 pub mod sweep;
 
 use crate::cli::report::{Progress, table};
@@ -49,6 +50,7 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             rendezvous_lab::perf::floor_agent::main(&floor, agents, index).map_err(CliError::Failed)
         }
         Command::Sweep(c) => sweep::sweep_command(&c),
+        Command::Study(c) => study::study(&c),
         Command::Benchmark(b) => match &b.dir {
             Some(dir) => benchmark(dir, &b),
             None => benchmark_families(&b),

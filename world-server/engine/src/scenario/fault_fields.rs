@@ -20,16 +20,24 @@ macro_rules! fault_field_list {
             $ctx
             #[doc = "Fault: every robot acts on sensing this many ticks old (the mean delay when jittered)."]
             sensing_delay_ticks: u32 => [sweep sensing_delay_ticks | "delay-ticks", column: Always, plot: Always];
+            #[doc = "Fault: the sensing delay in simulated ms instead of ticks (a whole number of ticks of dt)."]
+            sensing_delay_ms: f64 => [sweep sensing_delay_ms, column: Swept, plot: Swept];
             #[doc = "Fault: jitter of the sensing delay in ticks (netem's delay JITTER)."]
             sensing_jitter_ticks: f64 => [sweep sensing_jitter_ticks, column: Swept, plot: Swept];
+            #[doc = "Fault: the sensing jitter in simulated ms instead of ticks."]
+            sensing_jitter_ms: f64 => [sweep sensing_jitter_ms, column: Swept, plot: Swept];
             #[doc = "Fault: correlation of consecutive sensing delays, 0 to 1 (exclusive)."]
             sensing_delay_correlation: f64 => [sweep sensing_delay_correlation, column: Swept, plot: Swept];
             #[doc = "Fault: distribution of the sensing delay: uniform, normal or pareto."]
             sensing_delay_distribution: $crate::scenario::DelayDistribution => [sweep sensing_delay_distribution, column: Swept, plot: Never];
             #[doc = "Fault: every command is applied this many ticks late (the mean delay when jittered)."]
             command_delay_ticks: u32 => [sweep command_delay_ticks, column: Swept, plot: Swept];
+            #[doc = "Fault: the command delay in simulated ms instead of ticks (a whole number of ticks of dt)."]
+            command_delay_ms: f64 => [sweep command_delay_ms, column: Swept, plot: Swept];
             #[doc = "Fault: jitter of the command delay in ticks."]
             command_jitter_ticks: f64 => [sweep command_jitter_ticks, column: Swept, plot: Swept];
+            #[doc = "Fault: the command jitter in simulated ms instead of ticks."]
+            command_jitter_ms: f64 => [sweep command_jitter_ms, column: Swept, plot: Swept];
             #[doc = "Fault: correlation of consecutive command delays, 0 to 1 (exclusive)."]
             command_delay_correlation: f64 => [sweep command_delay_correlation, column: Swept, plot: Swept];
             #[doc = "Fault: distribution of the command delay: uniform, normal or pareto."]
@@ -73,6 +81,8 @@ macro_rules! fault_field_list {
             neighbour_miss: f64 => [sweep neighbour_miss, column: Swept, plot: Swept];
             #[doc = "Fault: probability that the obstacle point is missing from a tick's sensing."]
             obstacle_miss: f64 => [sweep obstacle_miss, column: Swept, plot: Swept];
+            #[doc = "Fault: the robot decides every this many ticks; the world re-applies its last decision between (default 1)."]
+            control_period_ticks: u32 => [sweep control_period_ticks, column: Swept, plot: Swept];
         }
     };
 }

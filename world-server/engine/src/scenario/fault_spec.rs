@@ -8,14 +8,23 @@ use serde::Serialize;
 pub struct FaultSpec {
     /// The robot acts on sensing this many ticks old (the mean when jittered).
     pub sensing_delay_ticks: u32,
+    /// `sensing_delay_ticks` in simulated ms (derived from it with the scenario's dt: the
+    /// summary's and the sweep's column when the delay is given in ms).
+    pub sensing_delay_ms: f64,
     /// Jitter of the sensing delay, in ticks (see [`DelayDistribution`]).
     pub sensing_jitter_ticks: f64,
+    /// `sensing_jitter_ticks` in simulated ms (derived, as `sensing_delay_ms`).
+    pub sensing_jitter_ms: f64,
     /// Correlation of consecutive sensing delays, 0 to 1 (exclusive).
     pub sensing_delay_correlation: f64,
     pub sensing_delay_distribution: DelayDistribution,
     /// A command is applied this many ticks after the tick it answers (the mean when jittered).
     pub command_delay_ticks: u32,
+    /// `command_delay_ticks` in simulated ms (derived, as `sensing_delay_ms`).
+    pub command_delay_ms: f64,
     pub command_jitter_ticks: f64,
+    /// `command_jitter_ticks` in simulated ms (derived, as `sensing_delay_ms`).
+    pub command_jitter_ms: f64,
     pub command_delay_correlation: f64,
     pub command_delay_distribution: DelayDistribution,
     /// What a message overtaken by a newer one does (sensing and commands).
@@ -50,6 +59,9 @@ pub struct FaultSpec {
     pub neighbour_miss: f64,
     /// Probability that the obstacle point is missing from a tick's sensing.
     pub obstacle_miss: f64,
+    /// The robot decides every this many ticks (1: every tick); between decisions the
+    /// world re-applies its last one (`sim/faults.rs::ControlHold`).
+    pub control_period_ticks: u32,
     /// Sensing range of this robot, if not the scenario's.
     pub sensing_range: Option<f64>,
 }
@@ -58,11 +70,15 @@ impl Default for FaultSpec {
     fn default() -> Self {
         Self {
             sensing_delay_ticks: 0,
+            sensing_delay_ms: 0.0,
             sensing_jitter_ticks: 0.0,
+            sensing_jitter_ms: 0.0,
             sensing_delay_correlation: 0.0,
             sensing_delay_distribution: DelayDistribution::Uniform,
             command_delay_ticks: 0,
+            command_delay_ms: 0.0,
             command_jitter_ticks: 0.0,
+            command_jitter_ms: 0.0,
             command_delay_correlation: 0.0,
             command_delay_distribution: DelayDistribution::Uniform,
             reorder: Reorder::DropStale,
@@ -84,6 +100,7 @@ impl Default for FaultSpec {
             noise: 0.0,
             neighbour_miss: 0.0,
             obstacle_miss: 0.0,
+            control_period_ticks: 1,
             sensing_range: None,
         }
     }

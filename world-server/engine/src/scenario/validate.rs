@@ -157,7 +157,11 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
         raw.faults.as_ref(),
         ov,
         positions.len(),
-        (robot.safe_distance, robot.sensing_range),
+        FaultLimits {
+            safe_distance: robot.safe_distance,
+            sensing_range: robot.sensing_range,
+            dt,
+        },
     )?;
     Ok(Scenario {
         faults,
@@ -504,7 +508,11 @@ fn fault_fields(
     at: &str,
     f: &RawFaultFields,
     base: FaultSpec,
-    (d, range): (f64, f64),
+    FaultLimits {
+        safe_distance: d,
+        sensing_range: range,
+        dt,
+    }: FaultLimits,
 ) -> R<FaultSpec> {
     let mut s = base;
     let field = |name: &str| format!("{at}.{name}");
@@ -665,6 +673,8 @@ fn fault_fields(
     if let Some(v) = f.on_command_loss {
         s.on_command_loss = v;
     }
+    delays_in_ms(c, &field, f, &mut s, dt)?;
+    control_period(c, &field, f, &mut s)?;
     loss_models(c, &field, &s)?;
     if let Some(v) = f.sensing_range {
         // A fault can only narrow what the world senses.
@@ -676,7 +686,152 @@ fn fault_fields(
         }
         s.sensing_range = Some(v);
     }
+    let ms = dt * 1000.0;
+    s.sensing_delay_ms = s.sensing_delay_ticks as f64 * ms;
+    s.command_delay_ms = s.command_delay_ticks as f64 * ms;
+    s.sensing_jitter_ms = s.sensing_jitter_ticks * ms;
+    s.command_jitter_ms = s.command_jitter_ticks * ms;
     Ok(s)
+}
+
+/// What a fault table is checked against: the robots' safe distance and sensing range, and
+/// the tick length that converts the `_ms` fields.
+#[derive(Debug, Clone, Copy)]
+struct FaultLimits {
+    safe_distance: f64,
+    sensing_range: f64,
+    dt: f64,
+}
+
+/// How far from a whole number of ticks a delay in ms may be (floating-point slack only:
+/// `20 ms` at dt 0.01 is 2.0000000000000004 ticks).
+const WHOLE_TICKS_TOLERANCE: f64 = 1e-9;
+
+/// The `_ms` forms of the delays and jitters: the same faults in simulated milliseconds,
+/// converted with `dt`. A delay must be a whole number of ticks (refused otherwise, naming
+/// the two nearest that are); a jitter is any number of ticks. One source may give a fault
+/// in ticks or in ms, not both; a later source (the flags) replaces an earlier one's value
+/// whichever unit either used.
+fn delays_in_ms(
+    c: &Checker<'_, '_>,
+    field: &dyn Fn(&str) -> String,
+    f: &RawFaultFields,
+    s: &mut FaultSpec,
+    dt: f64,
+) -> R<()> {
+    let per_tick = dt * 1000.0;
+    let both = |ticks: &str, ms: &str| {
+        c.err(
+            &field(ms),
+            format!("give the fault once: `{ticks}` is set too; drop one of them"),
+        )
+    };
+    let whole = |name: &str, v: f64| -> R<u32> {
+        let x = v / per_tick;
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(c.err(
+                &field(name),
+                format!("must be a finite number >= 0, got {v}"),
+            ));
+        }
+        if (x - x.round()).abs() > WHOLE_TICKS_TOLERANCE {
+            let (lo, hi) = (x.floor() * per_tick, x.ceil() * per_tick);
+            return Err(c.err(
+                &field(name),
+                format!("{v} ms is {x} ticks of dt {dt} s: must be a whole number of ticks, e.g. {lo} or {hi} ms"),
+            ));
+        }
+        if x.round() > MAX_DELAY_TICKS as f64 {
+            return Err(c.err(
+                &field(name),
+                format!(
+                    "must be at most {} ms ({MAX_DELAY_TICKS} ticks), got {v}",
+                    MAX_DELAY_TICKS as f64 * per_tick
+                ),
+            ));
+        }
+        Ok(x.round() as u32)
+    };
+    let jitter = |name: &str, v: f64| -> R<f64> {
+        let x = v / per_tick;
+        if !(v.is_finite() && (0.0..=MAX_JITTER_TICKS).contains(&x)) {
+            return Err(c.err(
+                &field(name),
+                format!(
+                    "must be a number from 0 to {} ms ({MAX_JITTER_TICKS} ticks), got {v}",
+                    MAX_JITTER_TICKS * per_tick
+                ),
+            ));
+        }
+        Ok(x)
+    };
+    for (ticks, ms, given, value, to) in [
+        (
+            "sensing_delay_ticks",
+            "sensing_delay_ms",
+            f.sensing_delay_ticks.is_some(),
+            f.sensing_delay_ms,
+            &mut s.sensing_delay_ticks,
+        ),
+        (
+            "command_delay_ticks",
+            "command_delay_ms",
+            f.command_delay_ticks.is_some(),
+            f.command_delay_ms,
+            &mut s.command_delay_ticks,
+        ),
+    ] {
+        if let Some(v) = value {
+            if given {
+                return Err(both(ticks, ms));
+            }
+            *to = whole(ms, v)?;
+        }
+    }
+    for (ticks, ms, given, value, to) in [
+        (
+            "sensing_jitter_ticks",
+            "sensing_jitter_ms",
+            f.sensing_jitter_ticks.is_some(),
+            f.sensing_jitter_ms,
+            &mut s.sensing_jitter_ticks,
+        ),
+        (
+            "command_jitter_ticks",
+            "command_jitter_ms",
+            f.command_jitter_ticks.is_some(),
+            f.command_jitter_ms,
+            &mut s.command_jitter_ticks,
+        ),
+    ] {
+        if let Some(v) = value {
+            if given {
+                return Err(both(ticks, ms));
+            }
+            *to = jitter(ms, v)?;
+        }
+    }
+    Ok(())
+}
+
+/// `control_period_ticks`: 1 (every tick, the default) up to the longest delay.
+fn control_period(
+    c: &Checker<'_, '_>,
+    field: &dyn Fn(&str) -> String,
+    f: &RawFaultFields,
+    s: &mut FaultSpec,
+) -> R<()> {
+    match f.control_period_ticks {
+        Some(k) if !(1..=MAX_DELAY_TICKS).contains(&k) => Err(c.err(
+            &field("control_period_ticks"),
+            format!("must be a whole number of ticks from 1 to {MAX_DELAY_TICKS}, got {k}"),
+        )),
+        Some(k) => {
+            s.control_period_ticks = k;
+            Ok(())
+        }
+        None => Ok(()),
+    }
 }
 
 /// At most one loss model per channel, and a Gilbert-Elliott chain that can leave its bad state.
@@ -724,7 +879,7 @@ fn faults(
     raw: Option<&RawFaults>,
     ov: &Overrides,
     n: usize,
-    d: (f64, f64),
+    d: FaultLimits,
 ) -> R<(FaultSpec, Vec<FaultSpec>)> {
     let empty = RawFaults::default();
     let raw = raw.unwrap_or(&empty);

@@ -118,6 +118,29 @@ impl CommandLink {
     }
 }
 
+/// `control_period_ticks`: the robot's decisions as the world samples them. On a decision
+/// tick (`tick % period == 0`, the same phase for every robot) the agent's answer becomes the
+/// robot's decision; on the ticks between, the world re-applies that decision and discards
+/// the agent's answer. The held decision then goes through the command faults like any
+/// command, as from a robot whose radio repeats its last decision every tick. The agent is
+/// still sent sensing and answers every tick, so a controller's own memory (follow-wall,
+/// ORCA's last velocity) advances every tick: asking an agent only every k ticks would need
+/// the transports to skip robots in a lockstep exchange.
+#[derive(Debug, Clone, Copy)]
+struct ControlHold {
+    period: u64,
+    decision: Option<Point2>,
+}
+
+impl ControlHold {
+    fn sample(&mut self, tick: u64, v: Option<Point2>) -> Option<Point2> {
+        if tick.is_multiple_of(self.period) {
+            self.decision = v;
+        }
+        self.decision
+    }
+}
+
 /// Applies the faults of every robot, tick by tick. Without faults it is a no-op.
 pub struct Injector {
     specs: Vec<FaultSpec>,
@@ -129,6 +152,7 @@ pub struct Injector {
     pending: Vec<Vec<Option<Point2>>>,
     sensing_links: Vec<Option<SensingLink>>,
     command_links: Vec<Option<CommandLink>>,
+    holds: Vec<Option<ControlHold>>,
     misses: Vec<SplitMix64>,
     pub dropped: Vec<u64>,
     active: bool,
@@ -176,6 +200,15 @@ impl Injector {
                 .map(|(i, s)| {
                     s.command_needs_channel()
                         .then(|| CommandLink::new(s, seed, i as u64, dt))
+                })
+                .collect(),
+            holds: specs
+                .iter()
+                .map(|s| {
+                    (s.control_period_ticks > 1).then_some(ControlHold {
+                        period: s.control_period_ticks as u64,
+                        decision: None,
+                    })
                 })
                 .collect(),
             misses: (0..n as u64)
@@ -231,13 +264,17 @@ impl Injector {
         }
     }
 
-    /// The velocity robot `i` moves with at `tick`, given what its command says now: drops
-    /// it with the robot's drop probability and delays it by its command delay. `None`: the
-    /// robot holds still this tick.
+    /// The velocity robot `i` moves with at `tick`, given what its command says now: held
+    /// between decisions ([`ControlHold`]), dropped with the robot's drop probability and
+    /// delayed by its command delay. `None`: the robot holds still this tick.
     pub fn command(&mut self, i: usize, tick: u64, v: Option<Point2>) -> Option<Point2> {
         if !self.active {
             return v;
         }
+        let v = match &mut self.holds[i] {
+            Some(hold) => hold.sample(tick, v),
+            None => v,
+        };
         if let Some(link) = &mut self.command_links[i] {
             return link.apply(tick, v, &mut self.dropped[i]);
         }
@@ -493,6 +530,31 @@ mod tests {
         let sd = (seen.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / seen.len() as f64).sqrt();
         assert!((mean - 20.0).abs() < 1.0, "mean age {mean}");
         assert!((2.0..5.0).contains(&sd), "age sd {sd}");
+    }
+
+    /// A control period of 3: the answers of ticks 0, 3, 6 are applied, each for three
+    /// ticks; a period of 1 applies every answer.
+    #[test]
+    fn control_period_holds_each_decision_for_its_ticks() {
+        let mut inj = Injector::new(vec![spec(|s| s.control_period_ticks = 3)], 1, 0.01);
+        assert!(inj.active());
+        let moved: Vec<f64> = (0..8u64)
+            .map(|t| {
+                inj.command(0, t, Some(Point2::new(t as f64, 0.0)))
+                    .unwrap()
+                    .x
+            })
+            .collect();
+        assert_eq!(moved, [0.0, 0.0, 0.0, 3.0, 3.0, 3.0, 6.0, 6.0]);
+        // An invalid answer on a decision tick is held as standing still.
+        assert_eq!(inj.command(0, 9, None), None);
+        assert_eq!(inj.command(0, 10, Some(Point2::new(1.0, 0.0))), None);
+        let mut every = Injector::new(vec![spec(|s| s.control_period_ticks = 1)], 1, 0.01);
+        assert!(!every.active(), "the default period is no fault");
+        assert_eq!(
+            every.command(0, 1, Some(Point2::new(1.0, 0.0))),
+            Some(Point2::new(1.0, 0.0))
+        );
     }
 
     /// Misses: each neighbour kept with 1 - neighbour_miss, the obstacle with 1 - obstacle_miss.

@@ -1,0 +1,266 @@
+//! The study's cells (controller x family x delay x loss, and each over all families) and
+//! its outputs: `cells.csv`, `study.json`, `runs.csv` and the heatmaps.
+
+use super::{Manifest, StudyRun};
+use crate::benchmark::median;
+use crate::plots::heatmap::{Heatmap, percent};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The family column of a cell over every family.
+pub const ALL_FAMILIES: &str = "all";
+
+/// One cell: the runs of one controller at one delay and loss, on one family or all.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    pub controller: String,
+    pub family: String,
+    pub sensing_delay_ms: f64,
+    pub loss: f64,
+    pub runs: usize,
+    /// Share of runs with every robot in, settled and no contact.
+    pub strict_success: f64,
+    /// Share of runs with every robot in at the end (contact or not).
+    pub all_in: f64,
+    /// Share of runs with any contact.
+    pub contact: f64,
+    /// Contact events over the cell's runs.
+    pub contacts: u64,
+    /// Runs that reached consensus, and the median time they took (simulated seconds).
+    pub consensus_runs: usize,
+    pub median_time_to_consensus: Option<f64>,
+}
+
+fn cell(c: &str, family: &str, (d, l): (f64, f64), runs: &[&StudyRun]) -> Cell {
+    let n = runs.len();
+    let share =
+        |f: fn(&StudyRun) -> bool| runs.iter().filter(|r| f(r)).count() as f64 / n.max(1) as f64;
+    let times: Vec<f64> = runs.iter().filter_map(|r| r.time_to_consensus).collect();
+    Cell {
+        controller: c.to_string(),
+        family: family.to_string(),
+        sensing_delay_ms: d,
+        loss: l,
+        runs: n,
+        strict_success: share(|r| r.strict_success),
+        all_in: share(|r| r.all_in),
+        contact: share(|r| r.contact),
+        contacts: runs.iter().map(|r| r.contacts).sum(),
+        consensus_runs: times.len(),
+        median_time_to_consensus: median(times),
+    }
+}
+
+/// Every cell, in order: controller, family (each, then [`ALL_FAMILIES`]), delay, loss.
+pub fn cells(m: &Manifest, runs: &[StudyRun]) -> Vec<Cell> {
+    let mut families: Vec<&str> = m.families.iter().map(|f| f.name()).collect();
+    families.push(ALL_FAMILIES);
+    let mut out = Vec::new();
+    for c in &m.controllers {
+        for f in &families {
+            for &d in &m.sensing_delay_ms {
+                for &l in &m.loss {
+                    let mine: Vec<&StudyRun> = runs
+                        .iter()
+                        .filter(|r| {
+                            &r.controller == c
+                                && (*f == ALL_FAMILIES || r.family == *f)
+                                && r.sensing_delay_ms == d
+                                && r.loss == l
+                        })
+                        .collect();
+                    out.push(cell(c, f, (d, l), &mine));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or(String::new(), |v| v.to_string())
+}
+
+/// `cells.csv`: one line per cell.
+pub fn cells_csv(cells: &[Cell]) -> String {
+    let mut s = String::from(
+        "controller,family,sensing_delay_ms,loss,runs,strict_success,all_in,contact,contacts,consensus_runs,median_time_to_consensus\n",
+    );
+    for c in cells {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{}",
+            c.controller,
+            c.family,
+            c.sensing_delay_ms,
+            c.loss,
+            c.runs,
+            c.strict_success,
+            c.all_in,
+            c.contact,
+            c.contacts,
+            c.consensus_runs,
+            opt(c.median_time_to_consensus)
+        );
+    }
+    s
+}
+
+/// `runs.csv`: one line per run, in task order.
+pub fn runs_csv(runs: &[StudyRun]) -> String {
+    let mut s = String::from(
+        "index,family,map,controller,sensing_delay_ms,loss,class,strict_success,all_in,contact,contacts,time_to_consensus,dropped_commands,sim_time\n",
+    );
+    for r in runs {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.index,
+            r.family,
+            r.map,
+            r.controller,
+            r.sensing_delay_ms,
+            r.loss,
+            r.class,
+            r.strict_success,
+            r.all_in,
+            r.contact,
+            r.contacts,
+            opt(r.time_to_consensus),
+            r.dropped_commands,
+            r.sim_time
+        );
+    }
+    s
+}
+
+/// The file name of a controller's heatmap (`:` is not welcome in every file system).
+pub fn heatmap_name(controller: &str) -> String {
+    format!("strict-success-{}.svg", controller.replace(':', "-"))
+}
+
+/// The conditions every heatmap states under its title.
+fn conditions(m: &Manifest, runs: &[StudyRun], dt: f64) -> String {
+    let lengths: Vec<String> = m
+        .families
+        .iter()
+        .filter_map(|f| {
+            runs.iter()
+                .find(|r| r.family == f.name())
+                .map(|r| format!("{} {} s", f.name(), r.sim_time))
+        })
+        .collect();
+    let jitter = if m.jitter_ms > 0.0 {
+        format!(", jitter {} ms normal", m.jitter_ms)
+    } else {
+        String::new()
+    };
+    format!(
+        "{} maps per family, seed {}; run length {}; dt {dt} s{jitter}; {:?} loss (burst {} ticks), {} {} ms",
+        m.count,
+        m.seed,
+        lengths.join(", "),
+        m.loss_model,
+        m.burst_ticks,
+        m.on_command_loss,
+        m.command_timeout_ms
+    )
+}
+
+/// The heatmap of one controller's strict success over all families.
+pub fn heatmap(m: &Manifest, controller: &str, cells: &[Cell], subtitle: String) -> Heatmap {
+    let value = |d: f64, l: f64| {
+        cells
+            .iter()
+            .find(|c| {
+                c.controller == controller
+                    && c.family == ALL_FAMILIES
+                    && c.sensing_delay_ms == d
+                    && c.loss == l
+            })
+            .filter(|c| c.runs > 0)
+            .map(|c| c.strict_success)
+    };
+    Heatmap {
+        title: format!("{controller}: strict success (every robot in, settled, no contact)"),
+        subtitle,
+        x_label: "sensing delay (ms)".into(),
+        columns: m.sensing_delay_ms.iter().map(|d| d.to_string()).collect(),
+        y_label: "command loss".into(),
+        rows: m.loss.iter().map(|l| l.to_string()).collect(),
+        values: m
+            .loss
+            .iter()
+            .map(|&l| m.sensing_delay_ms.iter().map(|&d| value(d, l)).collect())
+            .collect(),
+        range: (0.0, 1.0),
+        format: percent,
+    }
+}
+
+#[derive(Serialize)]
+struct StudyJson<'a> {
+    format: &'static str,
+    manifest: &'a Manifest,
+    loss_model: String,
+    dt: f64,
+    runs: usize,
+    cells: &'a [Cell],
+}
+
+/// Writes `cells.csv`, `runs.csv`, `study.json` and one heatmap per controller into `out`.
+pub fn write_outputs(
+    m: &Manifest,
+    out: &Path,
+    runs: &[StudyRun],
+    cells: &[Cell],
+    dt: f64,
+) -> Result<(), String> {
+    let write = |name: &str, text: String| {
+        let p = out.join(name);
+        std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))
+    };
+    write("cells.csv", cells_csv(cells))?;
+    write("runs.csv", runs_csv(runs))?;
+    let json = StudyJson {
+        format: "rendezvous-study-robustness/1",
+        manifest: m,
+        loss_model: m.loss_model.meaning(m.burst_ticks),
+        dt,
+        runs: runs.len(),
+        cells,
+    };
+    write(
+        "study.json",
+        serde_json::to_string_pretty(&json).expect("serialises") + "\n",
+    )?;
+    let subtitle = conditions(m, runs, dt);
+    for c in &m.controllers {
+        heatmap(m, c, cells, subtitle.clone()).write(&out.join(heatmap_name(c)))?;
+    }
+    Ok(())
+}
+
+/// The end table: one line per controller and cell over all families.
+pub fn table(cells: &[Cell]) -> String {
+    let mut s = String::from(
+        "| controller | delay ms | loss | runs | strict success | all in | contact | median t consensus (s) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for c in cells.iter().filter(|c| c.family == ALL_FAMILIES) {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            c.controller,
+            c.sensing_delay_ms,
+            c.loss,
+            c.runs,
+            percent(c.strict_success),
+            percent(c.all_in),
+            percent(c.contact),
+            c.median_time_to_consensus
+                .map_or("-".to_string(), |t| format!("{t:.1}"))
+        );
+    }
+    s
+}
