@@ -227,3 +227,51 @@ pub fn run_study(
         cells,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maps::families::Family;
+    use rendezvous_engine::scenario::OnCommandLoss;
+
+    fn manifest() -> Manifest {
+        Manifest {
+            families: vec![Family::Open, Family::Crowd],
+            controllers: vec!["robust-nsb".into(), "orca".into()],
+            sensing_delay_ms: vec![0.0, 50.0],
+            jitter_ms: 10.0,
+            loss: vec![0.0, 0.3],
+            loss_model: LossModel::Gemodel,
+            burst_ticks: 5.0,
+            on_command_loss: OnCommandLoss::HoldLast,
+            command_timeout_ms: 200.0,
+            count: 3,
+            seed: 1,
+            duration: Some(5.0),
+        }
+    }
+
+    /// Tasks in order, the last axis fastest; a cell's scenario carries its faults (jitter
+    /// only on a non-zero delay, loss as the gemodel chain).
+    #[test]
+    fn tasks_and_their_faults() {
+        let m = manifest();
+        let t = tasks(&m);
+        assert_eq!(t.len(), 2 * 3 * 2 * 2 * 2);
+        assert!(t.iter().enumerate().all(|(k, t)| t.index == k));
+        assert_eq!((t[1].loss, t[2].delay, t[4].controller), (1, 1, 1));
+        let at = |d, l| t.iter().find(|x| x.delay == d && x.loss == l).unwrap();
+        let quiet = scenario(&m, at(0, 0)).unwrap();
+        assert!(
+            quiet.faults[0].sensing_delay_ticks == 0 && quiet.faults[0].sensing_jitter_ticks == 0.0
+        );
+        assert_eq!(quiet.faults[0].command_ge_p, 0.0);
+        let hard = scenario(&m, at(1, 1)).unwrap();
+        let f = hard.faults[0];
+        assert_eq!((f.sensing_delay_ticks, f.sensing_jitter_ticks), (5, 1.0));
+        assert_eq!(f.sensing_delay_distribution, DelayDistribution::Normal);
+        assert!((f.command_ge_p / (f.command_ge_p + f.command_ge_r) - 0.3).abs() < 1e-12);
+        assert_eq!(f.on_command_loss, OnCommandLoss::HoldLast);
+        assert_eq!(hard.duration, 5.0);
+    }
+}

@@ -245,3 +245,26 @@ mod family_names {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The gemodel's chain has the asked long-run rate `p / (p + r)` and mean burst `1 / r`;
+    /// the largest rate it can give has `p = 1`.
+    #[test]
+    fn gemodel_rate_and_burst() {
+        for l in [0.1, 0.3, 0.5] {
+            let (p, r) = gemodel(l, 5.0);
+            assert!((p / (p + r) - l).abs() < 1e-12, "{l}");
+            assert_eq!(r, 0.2);
+        }
+        let max = LossModel::Gemodel.max_rate(5.0);
+        assert!((gemodel(max, 5.0).0 - 1.0).abs() < 1e-12);
+        let mut ov = Overrides::default();
+        LossModel::Gemodel.apply(0.0, 5.0, &mut ov);
+        assert_eq!(ov, Overrides::default(), "loss 0 sets nothing");
+        LossModel::Bernoulli.apply(0.3, 5.0, &mut ov);
+        assert_eq!(ov.drop, Some(0.3));
+    }
+}
