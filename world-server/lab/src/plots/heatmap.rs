@@ -13,7 +13,9 @@ const HIGH: (f64, f64, f64) = (8.0, 48.0, 107.0);
 const CELL_W: f64 = 86.0;
 const CELL_H: f64 = 42.0;
 const LEFT: f64 = 110.0;
+/// The top margin with a one-line subtitle; each further line adds [`LINE`].
 const TOP: f64 = 78.0;
+const LINE: f64 = 15.0;
 const BOTTOM: f64 = 56.0;
 const RIGHT: f64 = 24.0;
 
@@ -22,7 +24,7 @@ const RIGHT: f64 = 24.0;
 #[derive(Debug, Clone)]
 pub struct Heatmap {
     pub title: String,
-    /// A second line under the title (the conditions: run length, dt, seed, ...).
+    /// Lines under the title (the conditions: run length, dt, seed, ...), `\n` between.
     pub subtitle: String,
     /// Named across the top and below the grid.
     pub x_label: String,
@@ -72,8 +74,16 @@ impl Heatmap {
     /// The SVG document.
     pub fn svg(&self) -> String {
         let (nr, nc) = (self.rows.len(), self.columns.len());
-        let width = LEFT + CELL_W * nc as f64 + RIGHT;
-        let height = TOP + CELL_H * nr as f64 + BOTTOM;
+        let top = self.top();
+        // Wide enough for the title and the subtitle lines (about 9 and 6 px a character).
+        let text_w = self
+            .subtitle
+            .lines()
+            .map(|l| l.chars().count() as f64 * 6.0)
+            .fold(self.title.chars().count() as f64 * 9.0, f64::max)
+            + 20.0;
+        let width = (LEFT + CELL_W * nc as f64 + RIGHT).max(text_w).ceil();
+        let height = top + CELL_H * nr as f64 + BOTTOM;
         let mut s = String::new();
         let _ = writeln!(
             s,
@@ -82,7 +92,7 @@ impl Heatmap {
         let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
         self.header(&mut s, width);
         for (r, label) in self.rows.iter().enumerate() {
-            let y = TOP + CELL_H * (r as f64 + 0.5);
+            let y = top + CELL_H * (r as f64 + 0.5);
             let _ = writeln!(
                 s,
                 r#"<text x="{}" y="{y}" font-size="13" text-anchor="end" dominant-baseline="middle">{}</text>"#,
@@ -118,16 +128,20 @@ impl Heatmap {
             width / 2.0,
             escape(&self.title)
         );
-        let _ = writeln!(
-            s,
-            r##"<text x="{}" y="40" font-size="11" fill="#444" text-anchor="middle">{}</text>"##,
-            width / 2.0,
-            escape(&self.subtitle)
-        );
+        for (k, line) in self.subtitle.lines().enumerate() {
+            let _ = writeln!(
+                s,
+                r##"<text x="{}" y="{}" font-size="11" fill="#444" text-anchor="middle">{}</text>"##,
+                width / 2.0,
+                40.0 + LINE * k as f64,
+                escape(line)
+            );
+        }
+        let top = self.top();
         let _ = writeln!(
             s,
             r#"<text x="8" y="{}" font-size="12" font-weight="bold">{}</text>"#,
-            TOP - 8.0,
+            top - 8.0,
             escape(&self.y_label)
         );
         for (c, label) in self.columns.iter().enumerate() {
@@ -135,14 +149,19 @@ impl Heatmap {
                 s,
                 r#"<text x="{}" y="{}" font-size="13" text-anchor="middle">{}</text>"#,
                 LEFT + CELL_W * (c as f64 + 0.5),
-                TOP - 8.0,
+                top - 8.0,
                 escape(label)
             );
         }
     }
 
+    /// Where the grid starts: below the title and every subtitle line.
+    fn top(&self) -> f64 {
+        TOP + LINE * (self.subtitle.lines().count().max(1) - 1) as f64
+    }
+
     fn cell(&self, s: &mut String, r: usize, c: usize, v: Option<f64>) {
-        let (x, y) = (LEFT + CELL_W * c as f64, TOP + CELL_H * r as f64);
+        let (x, y) = (LEFT + CELL_W * c as f64, self.top() + CELL_H * r as f64);
         let (fill, text, ink) = match v {
             Some(v) => {
                 let rgb = colour(v, self.range);
@@ -186,7 +205,7 @@ mod tests {
     fn map() -> Heatmap {
         Heatmap {
             title: "strict success <robust-nsb>".into(),
-            subtitle: "20 maps".into(),
+            subtitle: "20 maps\ndt 0.01 s".into(),
             x_label: "sensing delay (ms)".into(),
             columns: vec!["0".into(), "50".into()],
             y_label: "loss".into(),

@@ -152,16 +152,21 @@ fn conditions(m: &Manifest, runs: &[StudyRun], dt: f64) -> String {
         })
         .collect();
     let jitter = if m.jitter_ms > 0.0 {
-        format!(", jitter {} ms normal", m.jitter_ms)
+        format!(" plus normal jitter {} ms", m.jitter_ms)
     } else {
         String::new()
     };
     format!(
-        "{} maps per family, seed {}; run length {}; dt {dt} s{jitter}; {:?} loss (burst {} ticks), {} {} ms",
+        "{} maps per family ({}), seed {}; run length {}; dt {dt} s\nsensing delay fixed{jitter}; command loss {} (mean burst {} ticks), {} with a {} ms watchdog",
         m.count,
+        m.families
+            .iter()
+            .map(|f| f.name())
+            .collect::<Vec<_>>()
+            .join(", "),
         m.seed,
         lengths.join(", "),
-        m.loss_model,
+        m.loss_model.name(),
         m.burst_ticks,
         m.on_command_loss,
         m.command_timeout_ms

@@ -45,6 +45,14 @@ impl LossModel {
         }
     }
 
+    /// As the command line spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LossModel::Bernoulli => "bernoulli",
+            LossModel::Gemodel => "gemodel",
+        }
+    }
+
     /// One line on what a loss number means under this model (printed by the study).
     pub fn meaning(self, burst_ticks: f64) -> String {
         match self {
@@ -212,8 +220,9 @@ impl Manifest {
         let max = self.loss_model.max_rate(self.burst_ticks);
         if let Some(l) = self.loss.iter().find(|l| !(0.0..=max).contains(*l)) {
             return Err(format!(
-                "--loss: {l} is not a loss rate the {:?} model can give with --burst-ticks {}: use 0 to {max:.4}",
-                self.loss_model, self.burst_ticks
+                "--loss: {l} is not a loss rate the {} model can give with --burst-ticks {}: use 0 to {max:.4}",
+                self.loss_model.name(),
+                self.burst_ticks
             ));
         }
         if !(self.jitter_ms.is_finite() && self.jitter_ms >= 0.0) {
