@@ -129,11 +129,7 @@ fn bad_rates_and_ms_are_refused() {
             "--sensing-delay-ms",
             "give the fault once",
         ),
-        (
-            vec!["--command-delay-ms", "-10"],
-            "--command-delay-ms",
-            ">= 0",
-        ),
+        (vec!["--command-delay-ms=-10"], "--command-delay-ms", ">= 0"),
         (
             vec!["--control-period-ticks", "0"],
             "--control-period-ticks",
