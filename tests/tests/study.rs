@@ -58,10 +58,10 @@ fn a_killed_study_resumes_to_the_uninterrupted_results() {
     assert!(cells.starts_with(
         "controller,family,sensing_delay_ms,loss,runs,strict_success,all_in,contact,contacts"
     ));
-    // 2 controllers x (2 families + all) x 2 x 2 cells; 4 runs per family cell, 8 over all.
+    // 2 controllers x (2 families + all) x 2 x 2 cells; 2 runs (maps) per family cell, 4 over all.
     assert_eq!(cells.lines().count(), 1 + 2 * 3 * 2 * 2);
     assert!(
-        cells.lines().any(|l| l.starts_with("orca,all,50,0.3,8,")),
+        cells.lines().any(|l| l.starts_with("orca,all,50,0.3,4,")),
         "{cells}"
     );
 
