@@ -250,11 +250,15 @@ mod tests {
                 "controller",
                 "seed",
                 "sensing_delay_ticks",
+                "sensing_delay_ms",
                 "sensing_jitter_ticks",
+                "sensing_jitter_ms",
                 "sensing_delay_correlation",
                 "sensing_delay_distribution",
                 "command_delay_ticks",
+                "command_delay_ms",
                 "command_jitter_ticks",
+                "command_jitter_ms",
                 "command_delay_correlation",
                 "command_delay_distribution",
                 "reorder",
@@ -275,6 +279,7 @@ mod tests {
                 "noise",
                 "neighbour_miss",
                 "obstacle_miss",
+                "control_period_ticks",
                 "sensing_range",
             ]
         );
