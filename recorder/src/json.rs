@@ -1,4 +1,4 @@
-//! The JSON topics (`/robots/state`, `/metrics`): flat records with hand-written schemas that
+//! The JSON topics (`/robots/state`, `/metrics`, `/events/recent`): flat records with hand-written schemas that
 //! Lichtblick accepts (an object root, one type per property, no `$ref`, no unions, no NaN).
 
 use serde_json::{Value, json};
@@ -19,6 +19,7 @@ pub fn state_schema() -> Value {
                 "cmd_vx": num, "cmd_vy": num,
                 "mode": {"type": "string"},
                 "mode_id": {"type": "integer"},
+                "mode_label": {"type": "string"},
                 "distance_to_goal": num,
                 "reached": {"type": "boolean"},
                 "agent_down": {"type": "boolean"},
@@ -46,6 +47,24 @@ pub fn metrics_schema() -> Value {
             "staleness_us": num,
             "agents_down": {"type": "integer"},
             "recorder_dropped": {"type": "integer"}
+        }
+    })
+}
+
+/// JSON Schema of `/events/recent`.
+pub fn recent_events_schema() -> Value {
+    json!({
+        "type": "object",
+        "title": "rendezvous.RecentEvents",
+        "properties": {
+            "time": {"type": "number"},
+            "count": {"type": "integer"},
+            "events": {"type": "array", "items": {"type": "object", "properties": {
+                "time": {"type": "number"},
+                "level": {"type": "string"},
+                "source": {"type": "string"},
+                "message": {"type": "string"}
+            }}}
         }
     })
 }

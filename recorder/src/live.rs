@@ -105,6 +105,9 @@ pub fn record_run(
             std::thread::sleep(Duration::from_millis(2));
         }
     }
+    // The agents have joined by now (or never will): what they said they run.
+    let hellos = shared_types::hello::read_all(run, info_robots);
+    rec.note_agents(&hellos).map_err(write_err)?;
     let report = rec.finish().map_err(write_err)?;
     let file = services::recorder_report_file(run);
     let tmp = file.with_extension("json.tmp");

@@ -21,14 +21,14 @@ pub use crate::topics::TOPICS;
 /// The MCAP file as an [`Outlet`]: each topic's channel id.
 struct McapOutlet {
     sink: McapSink,
-    channels: [u16; 8],
+    channels: [u16; Topic::ALL.len()],
 }
 
 impl McapOutlet {
     /// Registers every topic's channel with its schema, in [`Topic::ALL`] order (schemas
     /// shared by several topics are stored once).
     fn register(mut sink: McapSink) -> Result<Self, WriteError> {
-        let mut channels = [0; 8];
+        let mut channels = [0; Topic::ALL.len()];
         for t in Topic::ALL {
             let s = t.schema();
             let schema = Some((s.name.as_str(), s.encoding.as_str(), s.data.as_slice()));
@@ -70,6 +70,41 @@ fn run_metadata(info: &WorldInfo) -> BTreeMap<String, String> {
     meta
 }
 
+/// `controllers` (JSON: controller, version, robots), `unreported_robots` (JSON) and
+/// `by_controller`, the same in words for people reading the metadata in the app.
+pub fn agents_metadata(
+    hellos: &[Option<shared_types::wire::AgentHello>],
+) -> BTreeMap<String, String> {
+    use shared_types::hello::{group, ranges, unreported};
+    let groups = group(hellos);
+    let silent = unreported(hellos);
+    let mut words: Vec<String> = groups
+        .iter()
+        .map(|g| {
+            format!(
+                "{} ({}): robots {}",
+                g.controller,
+                g.version,
+                ranges(&g.robots)
+            )
+        })
+        .collect();
+    if !silent.is_empty() {
+        words.push(format!("said nothing: robots {}", ranges(&silent)));
+    }
+    let mut m = BTreeMap::new();
+    m.insert(
+        "controllers".into(),
+        serde_json::to_string(&groups).unwrap_or_default(),
+    );
+    m.insert(
+        "unreported_robots".into(),
+        serde_json::to_string(&silent).unwrap_or_default(),
+    );
+    m.insert("by_controller".into(), words.join("; "));
+    m
+}
+
 impl Recording {
     /// Creates the file, writes the metadata and attachments first (outside any chunk, where
     /// a crash cannot lose them), then registers every channel and writes the static world
@@ -93,6 +128,18 @@ impl Recording {
         Ok(me)
     }
 
+    /// Writes the `rendezvous_agents` metadata record: the controllers as the agents said
+    /// them when they joined (known only once they have, after the file was created), and
+    /// the robots whose agent said nothing.
+    pub fn note_agents(
+        &mut self,
+        hellos: &[Option<shared_types::wire::AgentHello>],
+    ) -> Result<(), WriteError> {
+        self.out
+            .sink
+            .metadata("rendezvous_agents", agents_metadata(hellos))
+    }
+
     /// Records one tick. Frames must come in tick order; a gap counts as dropped frames.
     pub fn frame(&mut self, h: &FrameHeader, robots: &[RobotFrame]) -> Result<(), WriteError> {
         match self.stream.frame(h, robots, &mut self.out)? {
@@ -112,15 +159,24 @@ impl Recording {
         self.out.sink.part()
     }
 
-    /// Writes the summary and indexes, gives the file its name, and writes the layout fitted
-    /// to the scenario beside it.
+    /// Writes the summary and indexes, gives the file its name, and writes the layout framed
+    /// on where the robots went beside it.
     pub fn finish(self) -> Result<RecorderReport, WriteError> {
         let (frames, dropped) = self.stream.counts();
         let messages = self.out.sink.messages;
         let info = self.stream.info();
-        let (bounds, robots) = (info.bounds, info.robots);
+        let view = crate::layout::View {
+            bounds: info.bounds,
+            frame: crate::layout::framing(
+                self.stream.extent(),
+                info.rendezvous,
+                info.reach_radius,
+                info.bounds,
+            ),
+            robots: info.robots,
+        };
         let (path, bytes) = self.out.sink.finish()?;
-        crate::layout::write_beside(&path, bounds, robots)?;
+        crate::layout::write_beside(&path, &view)?;
         Ok(RecorderReport {
             path: path.display().to_string(),
             frames,

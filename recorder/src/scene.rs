@@ -2,6 +2,7 @@
 //! so seeking (which backfills only the latest message per topic) always shows everything.
 
 use crate::info::{ObstacleInfo, WorldInfo};
+use crate::palette;
 use crate::triangulate::triangulate;
 use foxglove::messages::{
     ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
@@ -25,17 +26,48 @@ fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
     Color { r, g, b, a }
 }
 
-/// Body colour per behaviour mode (the legend is in README).
+/// Body colour per behaviour mode: the mode timeline's colour of it (see [`palette`]; the
+/// legend is in README).
 pub fn mode_color(mode: Mode) -> Color {
-    match mode {
-        Mode::GoToGoal => rgba(0.20, 0.70, 0.30, 1.0),
-        Mode::AvoidObstacle => rgba(0.95, 0.55, 0.10, 1.0),
-        Mode::AvoidRobot => rgba(0.20, 0.45, 0.90, 1.0),
-        Mode::AvoidObstacleRobot => rgba(0.60, 0.30, 0.80, 1.0),
-        Mode::FollowWall => rgba(0.95, 0.85, 0.10, 1.0),
-        Mode::FollowWallAvoidRobot => rgba(0.75, 0.50, 0.20, 1.0),
-        Mode::Missed => rgba(0.50, 0.50, 0.50, 1.0),
-        Mode::BarrierStop => rgba(0.85, 0.15, 0.15, 1.0),
+    let [r, g, b] = palette::mode_rgb(mode);
+    rgba(
+        f64::from(r) / 255.0,
+        f64::from(g) / 255.0,
+        f64::from(b) / 255.0,
+        1.0,
+    )
+}
+
+/// Robots up to which every robot carries its id; above it, a crowd, only robots in a mode
+/// other than go-to-goal do (the ones worth a look), so ids never fill the view.
+pub const LABEL_EVERY_ROBOT_UP_TO: usize = 16;
+/// Id labels' colour, 0-255: a dark blue nothing else in the scene has, so the real-app test
+/// can find the labels in a screenshot.
+pub const LABEL_RGB: [u8; 3] = [20, 20, 80];
+
+/// Whether robot `mode`'s body carries its id in a run of `robots` robots.
+pub fn labelled(robots: usize, mode: Mode) -> bool {
+    robots <= LABEL_EVERY_ROBOT_UP_TO || mode != Mode::GoToGoal
+}
+
+/// A robot's id label: sized in metres (one robot diameter high), so it scales with the
+/// view like the bodies and two labels overlap only where two bodies would; just above the
+/// body, clear of the velocity arrows.
+fn id_label(i: usize, at: Point2, radius: f64) -> TextPrimitive {
+    let [r, g, b] = LABEL_RGB;
+    let size = 2.0 * radius;
+    TextPrimitive {
+        pose: Some(pose(at.x, at.y + radius + 0.6 * size, 0.4, 0.0)),
+        billboard: true,
+        font_size: size,
+        scale_invariant: false,
+        color: Some(rgba(
+            f64::from(r) / 255.0,
+            f64::from(g) / 255.0,
+            f64::from(b) / 255.0,
+            1.0,
+        )),
+        text: format!("{i}"),
     }
 }
 
@@ -189,7 +221,8 @@ fn rendezvous(info: &WorldInfo, ts: Timestamp) -> SceneEntity {
         ..Default::default()
     });
     r.texts.push(TextPrimitive {
-        pose: Some(pose(c.x, c.y + 1.0, 0.5, 0.0)),
+        // Below the reach ring, where no robot waits and no id label melts into it.
+        pose: Some(pose(c.x, c.y - info.reach_radius - 1.5, 0.5, 0.0)),
         billboard: true,
         font_size: 14.0,
         scale_invariant: true,
@@ -238,7 +271,7 @@ fn arrow(from: Point2, v: Point2, color: Color, z: f64) -> Option<ArrowPrimitive
 }
 
 /// `/robots/markers`: bodies coloured by mode, applied-velocity and commanded-velocity arrows,
-/// id labels.
+/// id labels ([`labelled`]).
 pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
     let entities = robots
         .iter()
@@ -267,14 +300,9 @@ pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneU
                 .extend(arrow(x, r.velocity, rgba(0.1, 0.1, 0.1, 1.0), 0.25));
             e.arrows
                 .extend(arrow(x, r.command, rgba(0.9, 0.2, 0.2, 0.8), 0.3));
-            e.texts.push(TextPrimitive {
-                pose: Some(pose(x.x, x.y + 0.9, 0.4, 0.0)),
-                billboard: true,
-                font_size: 12.0,
-                scale_invariant: true,
-                color: Some(rgba(0.0, 0.0, 0.0, 1.0)),
-                text: format!("{i}"),
-            });
+            if labelled(robots.len(), mode) {
+                e.texts.push(id_label(i, x, info.radius));
+            }
             e
         })
         .collect();
@@ -340,4 +368,81 @@ pub fn trails(trails: &[VecDeque<Point2>], ts: Timestamp) -> SceneUpdate {
         })
         .collect();
     replace_all(ts, entities)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn world(robots: usize) -> WorldInfo {
+        WorldInfo {
+            scenario: "t".into(),
+            description: None,
+            scenario_file: None,
+            scenario_text: None,
+            bounds: [[0.0, 0.0], [100.0, 100.0]],
+            dt: 0.01,
+            seed: 1,
+            robots,
+            radius: 0.5,
+            safe_distance: 2.0,
+            sensing_range: 4.0,
+            rendezvous: [50.0, 50.0],
+            reach_radius: 5.0,
+            controller: "modified-nsb".into(),
+            circulation: "paper".into(),
+            obstacles: vec![],
+            settings: Default::default(),
+        }
+    }
+
+    /// `n` robots 2 m apart; every third one avoids a robot, the others go to the goal.
+    fn frames(n: usize) -> Vec<RobotFrame> {
+        (0..n)
+            .map(|i| {
+                let mut f = RobotFrame::default();
+                f.sensing.position = Point2::new(2.0 * (i % 8) as f64, 2.0 * (i / 8) as f64);
+                f.mode = if i % 3 == 0 {
+                    Mode::AvoidRobot
+                } else {
+                    Mode::GoToGoal
+                } as u32;
+                f
+            })
+            .collect()
+    }
+
+    fn labels(n: usize) -> Vec<(usize, TextPrimitive)> {
+        let m = markers(&world(n), &frames(n), timestamp(0));
+        m.entities
+            .iter()
+            .enumerate()
+            .flat_map(|(i, e)| e.texts.iter().map(move |t| (i, t.clone())))
+            .collect()
+    }
+
+    #[test]
+    fn a_small_group_labels_every_robot_and_a_crowd_only_those_not_going_to_the_goal() {
+        assert_eq!(labels(4).len(), 4);
+        let crowd = labels(64);
+        let want: Vec<usize> = (0..64).filter(|i| i % 3 == 0).collect();
+        assert_eq!(crowd.iter().map(|(i, _)| *i).collect::<Vec<_>>(), want);
+        // Sized in metres: a robot diameter high, above its body, so two labels overlap
+        // only where two bodies would.
+        for (i, t) in &crowd {
+            assert_eq!(t.text, i.to_string());
+            assert!(!t.scale_invariant);
+            assert_eq!(t.font_size, 1.0);
+            let y = t.pose.as_ref().unwrap().position.as_ref().unwrap().y;
+            assert!((y - (2.0 * (*i / 8) as f64 + 0.5 + 0.6)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn bodies_have_their_modes_timeline_colour() {
+        let m = markers(&world(3), &frames(3), timestamp(0));
+        let c = m.entities[0].cylinders[0].color.clone().unwrap();
+        let [r, g, b] = palette::mode_rgb(Mode::AvoidRobot);
+        assert_eq!([c.r, c.g, c.b], [r, g, b].map(|v| f64::from(v) / 255.0));
+    }
 }

@@ -8,6 +8,8 @@
 use crate::info::WorldInfo;
 use crate::json;
 use crate::options::RecordOptions;
+use crate::palette;
+use crate::recent::{Extent, RecentEvents};
 use crate::scene;
 use crate::topics::{Outlet, Topic};
 use crate::writer::{WriteError, log_time};
@@ -37,6 +39,10 @@ pub struct TopicStream {
     prev: Vec<RobotFrame>,
     reached_once: Vec<bool>,
     last_tick: Option<u64>,
+    /// The events so far, re-sent on `/events/recent` so a seek shows them.
+    recent: RecentEvents,
+    /// Where the robots went, for the layout's framing.
+    extent: Extent,
     frames: u64,
     dropped: u64,
     buf: Vec<u8>,
@@ -64,6 +70,8 @@ impl TopicStream {
             prev: Vec::new(),
             reached_once: vec![false; n],
             last_tick: None,
+            recent: RecentEvents::default(),
+            extent: Extent::default(),
             frames: 0,
             dropped: 0,
             buf: Vec::with_capacity(64 * 1024),
@@ -73,6 +81,11 @@ impl TopicStream {
 
     pub fn info(&self) -> &WorldInfo {
         &self.info
+    }
+
+    /// The box every robot position seen so far lies in (`None` before the first frame).
+    pub fn extent(&self) -> Option<[[f64; 2]; 2]> {
+        self.extent.bounds()
     }
 
     /// Frames taken, and frames missed (gaps in the tick sequence plus [`add_dropped`](Self::add_dropped)).
@@ -125,6 +138,7 @@ impl TopicStream {
         name: &str,
         message: String,
     ) -> Result<(), WriteError> {
+        self.recent.push(t, level, name, &message);
         let log = Log {
             timestamp: Some(scene::timestamp(t)),
             level,
@@ -154,7 +168,14 @@ impl TopicStream {
         self.frames += 1;
         let t = log_time(h.sim_time);
         self.events_for(out, t, robots)?;
+        for r in robots {
+            self.extent.add(r.sensing.position);
+        }
         let due = |every: u64| h.tick.is_multiple_of(every) || h.last != 0;
+        if self.recent.due(t, due(self.every)) && out.wants(Topic::RecentEvents) {
+            let v = self.recent.to_json(t);
+            Self::write_json(out, Topic::RecentEvents, t, &v)?;
+        }
         if due(self.trail_sample_every) {
             self.sample_trails(robots);
         }
@@ -245,6 +266,7 @@ impl TopicStream {
                     "cmd_vy": r.command.y,
                     "mode": mode.name(),
                     "mode_id": mode as u32,
+                    "mode_label": palette::timeline_label(mode),
                     "distance_to_goal": r.sensing.position.distance(c),
                     "reached": r.flags & FLAG_REACHED != 0,
                     "agent_down": r.flags & FLAG_AGENT_DOWN != 0,

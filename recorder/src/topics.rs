@@ -17,10 +17,12 @@ pub enum Topic {
     State,
     Metrics,
     Events,
+    /// The events so far in one message, for a seek (see `recent.rs`).
+    RecentEvents,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 8] = [
+    pub const ALL: [Topic; 9] = [
         Topic::World,
         Topic::Tf,
         Topic::Markers,
@@ -29,6 +31,7 @@ impl Topic {
         Topic::State,
         Topic::Metrics,
         Topic::Events,
+        Topic::RecentEvents,
     ];
 
     /// The channel's topic name.
@@ -39,7 +42,7 @@ impl Topic {
     /// How its messages are encoded: `protobuf` (Foxglove schemas) or `json`.
     pub fn message_encoding(self) -> &'static str {
         match self {
-            Topic::State | Topic::Metrics => "json",
+            Topic::State | Topic::Metrics | Topic::RecentEvents => "json",
             _ => "protobuf",
         }
     }
@@ -54,12 +57,15 @@ impl Topic {
             Topic::Events => schema_of::<Log>(),
             Topic::State => json_schema("rendezvous.RobotsState", json::state_schema()),
             Topic::Metrics => json_schema("rendezvous.Metrics", json::metrics_schema()),
+            Topic::RecentEvents => {
+                json_schema("rendezvous.RecentEvents", json::recent_events_schema())
+            }
         }
     }
 }
 
 /// The topic names, in [`Topic::ALL`] order.
-pub const TOPICS: [&str; 8] = [
+pub const TOPICS: [&str; 9] = [
     "/world/static",
     "/tf",
     "/robots/markers",
@@ -68,6 +74,7 @@ pub const TOPICS: [&str; 8] = [
     "/robots/state",
     "/metrics",
     "/events",
+    "/events/recent",
 ];
 
 /// A channel's schema: its name, encoding (`protobuf` or `jsonschema`) and definition.

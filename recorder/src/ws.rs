@@ -143,7 +143,8 @@ pub enum FinalState {
 }
 
 /// The last message (log time, bytes) of each latched topic, for clients that subscribe
-/// later: `/world/static` always, with [`FinalState::Keep`] every topic but `/events`.
+/// later: `/world/static` and `/events/recent` (the events so far) always, with
+/// [`FinalState::Keep`] every topic but `/events`.
 /// Those messages are complete snapshots of their topics, so the last ones are the whole
 /// current state; an event is one event, and an old one is no state.
 struct Latch {
@@ -163,7 +164,9 @@ impl Latch {
     }
 
     fn latches(&self, topic: Topic) -> bool {
-        topic == Topic::World || (self.all && topic != Topic::Events)
+        topic == Topic::World
+            || topic == Topic::RecentEvents
+            || (self.all && topic != Topic::Events)
     }
 
     /// Keeps `data` as the topic's last message, reusing the buffer of the one before.

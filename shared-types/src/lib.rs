@@ -12,6 +12,7 @@ mod config;
 pub mod contract;
 pub mod fixtures;
 pub mod frame;
+pub mod hello;
 mod mode;
 mod point;
 pub mod sched;

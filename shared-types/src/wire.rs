@@ -28,6 +28,10 @@ pub enum Kind {
     AgentConfig = 3,
     /// The server ends the run: the agent exits 0. No fields.
     Stop = 4,
+    /// Agent -> server when it joins: the controller it runs and its version
+    /// ([`AgentHello`]). Added without a version change: no earlier message changed, and a
+    /// server that never hears one says so (`unreported_robots` in the summary).
+    Hello = 5,
 }
 
 impl Kind {
@@ -37,6 +41,7 @@ impl Kind {
             Kind::Command => "Command",
             Kind::AgentConfig => "AgentConfig",
             Kind::Stop => "Stop",
+            Kind::Hello => "Hello",
         }
     }
 
@@ -47,6 +52,7 @@ impl Kind {
             Kind::Command => COMMAND_LEN,
             Kind::AgentConfig => CONFIG_LEN,
             Kind::Stop => 0,
+            Kind::Hello => HELLO_LEN,
         }
     }
 }
@@ -56,6 +62,38 @@ const SENSING_LEN: usize =
     8 + 8 + 4 + 4 + POINT_LEN + (2 * POINT_LEN + 8) + 4 + 4 + 2 * MAX_NEIGHBOURS * POINT_LEN;
 const COMMAND_LEN: usize = 4 + 4 + 8 + POINT_LEN;
 const CONFIG_LEN: usize = 4 + 4 + POINT_LEN + 4 + 4 + 7 * 8;
+/// Bytes of an [`AgentHello`]'s controller name, then of its version, UTF-8 padded with NULs.
+pub const HELLO_NAME_LEN: usize = 64;
+pub const HELLO_VERSION_LEN: usize = 32;
+const HELLO_LEN: usize = HELLO_NAME_LEN + HELLO_VERSION_LEN;
+
+/// What an agent says it runs when it joins: a controller name (`modified-nsb`, or a user's
+/// own, e.g. `myctl.py:controller`) and the version of the program that runs it
+/// (`robot-agent 0.1.0`, `rendezvous_agent 0.1.0 (Python 3.11.2)`). Longer text is cut at
+/// a character boundary to [`HELLO_NAME_LEN`] and [`HELLO_VERSION_LEN`] bytes.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
+pub struct AgentHello {
+    pub controller: String,
+    pub version: String,
+}
+
+impl AgentHello {
+    pub fn new(controller: &str, version: &str) -> Self {
+        Self {
+            controller: cut(controller, HELLO_NAME_LEN).into(),
+            version: cut(version, HELLO_VERSION_LEN).into(),
+        }
+    }
+}
+
+/// `s` cut to at most `max` bytes at a character boundary.
+fn cut(s: &str, max: usize) -> &str {
+    let mut end = s.len().min(max);
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    &s[..end]
+}
 
 /// A message that this build cannot read.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -356,6 +394,10 @@ pub mod keys {
     pub fn agent_alive(run: &str, robot: u32) -> String {
         format!("rdv/{run}/robot/{robot}/alive")
     }
+    /// `rdv/<run>/robot/<k>/hello`: agent `k` puts its Hello once, before its token.
+    pub fn hello(run: &str, robot: u32) -> String {
+        format!("rdv/{run}/robot/{robot}/hello")
+    }
     /// `rdv/<run>/server`: the server's liveliness token.
     pub fn server_alive(run: &str) -> String {
         format!("rdv/{run}/server")
@@ -372,6 +414,40 @@ pub mod keys {
             _ => None,
         }
     }
+}
+
+/// An agent's hello: `[version, Hello, name (64 bytes), version (32 bytes)]`.
+pub fn encode_hello(h: &AgentHello) -> Vec<u8> {
+    let mut out = vec![WIRE_VERSION, Kind::Hello as u8];
+    for (text, len) in [
+        (&h.controller, HELLO_NAME_LEN),
+        (&h.version, HELLO_VERSION_LEN),
+    ] {
+        let text = cut(text, len).as_bytes();
+        out.extend_from_slice(text);
+        out.resize(out.len() + len - text.len(), 0);
+    }
+    out
+}
+
+pub fn decode_hello(bytes: &[u8]) -> Result<AgentHello, WireError> {
+    let mut r = Reader::open(bytes, Kind::Hello)?;
+    let text = |field: &'static str, raw: &[u8]| {
+        let end = raw.iter().position(|&b| b == 0).unwrap_or(raw.len());
+        std::str::from_utf8(&raw[..end])
+            .map(str::to_string)
+            .map_err(|e| WireError::Value {
+                what: "Hello",
+                field,
+                value: e.valid_up_to() as u32,
+            })
+    };
+    let name: [u8; HELLO_NAME_LEN] = r.take();
+    let version: [u8; HELLO_VERSION_LEN] = r.take();
+    Ok(AgentHello {
+        controller: text("controller (UTF-8 up to byte)", &name)?,
+        version: text("version (UTF-8 up to byte)", &version)?,
+    })
 }
 
 #[cfg(test)]
@@ -520,5 +596,25 @@ mod tests {
         assert_eq!(keys::robot_of(&keys::agent_alive("r1", 12)), Some(12));
         assert_eq!(keys::robot_of("rdv/r1/server"), None);
         assert_eq!(keys::every_robot("r1", "command"), "rdv/r1/robot/*/command");
+    }
+
+    #[test]
+    fn a_hello_round_trips_and_long_text_is_cut_at_a_character() {
+        let h = AgentHello::new(
+            "myctl.py:controller",
+            "rendezvous_agent 0.1.0 (Python 3.11)",
+        );
+        let b = encode_hello(&h);
+        assert_eq!(b.len(), HEADER_LEN + 96);
+        assert_eq!(&b[..2], &[WIRE_VERSION, 5]);
+        assert_eq!(decode_hello(&b).unwrap(), h);
+        let long = AgentHello::new(&"é".repeat(40), &"v".repeat(40));
+        assert_eq!(long.controller.len(), 64);
+        assert_eq!(long.version.len(), 32);
+        assert_eq!(decode_hello(&encode_hello(&long)).unwrap(), long);
+        let mut bad = b.clone();
+        bad[2] = 0xff;
+        assert!(decode_hello(&bad).is_err());
+        assert!(decode_hello(&b[..50]).is_err());
     }
 }

@@ -5,7 +5,10 @@
 //   node lichtblick.mjs CONFIG.json
 //
 // CONFIG: { app: folder of the web build, chromium: executable, colours: { mode: [r,g,b] },
-//           jobs: [{ name, mcap, layout, time (RFC3339), shot (PNG path), wait_s }] }
+//           jobs: [{ name, mcap, layout, time (RFC3339), shot (PNG path), wait_s, glance? }] }
+//         `glance` ({ label_rgb, timeline, events }: the labels' colour and the layout ids of
+//         the mode timeline and the events table) asks for the blobs of robot bodies and id
+//         labels in the 3D panel, the timeline's mode-colour pixels and the table's text.
 //         A live job has `ws` (ws://HOST:PORT of `world-server run --live`) instead of
 //         `mcap` and `time`: the app opens it as a Foxglove WebSocket connection.
 //
@@ -93,6 +96,75 @@ async function countColours(page, png, colours, tol = 30) {
     colours,
     tol,
   );
+}
+
+// Connected blobs of pixels (8-neighbours, within `gap` pixels of each other) whose colour is
+// within `tol` of one of `colours`: their bounding boxes and pixel counts, in the page.
+async function blobs(page, png, colours, tol, gap) {
+  return page.evaluate(
+    async (png, colours, tol, gap) => {
+      const blob = await (await fetch(`data:image/png;base64,${png}`)).blob();
+      const img = await createImageBitmap(blob);
+      const c = new OffscreenCanvas(img.width, img.height);
+      const g = c.getContext("2d");
+      g.drawImage(img, 0, 0);
+      const { width: w, height: h } = img;
+      const px = g.getImageData(0, 0, w, h).data;
+      const hit = new Uint8Array(w * h);
+      for (let i = 0; i < w * h; i++) {
+        const [r, gr, b] = [px[4 * i], px[4 * i + 1], px[4 * i + 2]];
+        hit[i] = colours.some(([cr, cg, cb]) => Math.abs(r - cr) <= tol && Math.abs(gr - cg) <= tol && Math.abs(b - cb) <= tol) ? 1 : 0;
+      }
+      const seen = new Uint8Array(w * h);
+      const out = [];
+      for (let s = 0; s < w * h; s++) {
+        if (!hit[s] || seen[s]) continue;
+        const stack = [s];
+        seen[s] = 1;
+        let [x0, y0, x1, y1, n] = [w, h, 0, 0, 0];
+        while (stack.length) {
+          const i = stack.pop();
+          const [x, y] = [i % w, Math.floor(i / w)];
+          n++;
+          x0 = Math.min(x0, x); y0 = Math.min(y0, y); x1 = Math.max(x1, x); y1 = Math.max(y1, y);
+          for (let dy = -gap; dy <= gap; dy++) {
+            for (let dx = -gap; dx <= gap; dx++) {
+              const [u, v] = [x + dx, y + dy];
+              if (u < 0 || v < 0 || u >= w || v >= h) continue;
+              const j = v * w + u;
+              if (hit[j] && !seen[j]) { seen[j] = 1; stack.push(j); }
+            }
+          }
+        }
+        out.push({ x: x0, y: y0, w: x1 - x0 + 1, h: y1 - y0 + 1, n });
+      }
+      return out;
+    },
+    png,
+    colours,
+    tol,
+    gap,
+  );
+}
+
+// The panel whose layout id is `id` (e.g. "Table!events"), or null.
+const panelOf = (page, id) => page.$(`[data-testid~="panel-mouseenter-container"][data-testid*="${id}"]`);
+
+// A job's `glance` checks: the 3D panel's robot bodies and id labels as blobs, the mode
+// timeline's pixels per mode colour, and the text of the events table.
+async function glance(page, panel, checks) {
+  const png = await panel.screenshot({ encoding: "base64" });
+  const out = {
+    robots: await blobs(page, png, Object.values(config.colours), 30, 1),
+    labels: await blobs(page, png, [checks.label_rgb], 40, 2),
+  };
+  const timeline = await panelOf(page, checks.timeline);
+  if (timeline) {
+    out.timeline_colours = await countColours(page, await timeline.screenshot({ encoding: "base64" }), config.colours, 12);
+  }
+  const table = await panelOf(page, checks.events);
+  out.events_text = table ? await table.evaluate((e) => e.innerText) : null;
+  return out;
 }
 
 // Console messages, with error objects turned into text.
@@ -199,6 +271,7 @@ async function runJob(browser, app, job) {
     }
     await sleep(1500);
     await page.screenshot({ path: job.shot });
+    if (job.glance && panel) report.glance = await glance(page, panel, job.glance);
     await openSidebarTab(page, "problems-left");
     report.problems = await page.$eval('[data-testid="sidebar-left"]', (e) => e.innerText);
     report.three_d_errors = panel ? await threeDErrors(page, panel) : ["no 3D panel"];

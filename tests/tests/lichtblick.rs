@@ -125,3 +125,145 @@ radius = 6.0
         n = side * side
     )
 }
+
+/// `2000-01-01T00:MM:SSZ`: `at_s` seconds into a recording (log time starts at 2000-01-01).
+fn at(at_s: u32) -> String {
+    format!("2000-01-01T00:{:02}:{:02}Z", at_s / 60, at_s % 60)
+}
+
+/// A job with the glance checks: robot and label blobs, timeline colours, events text.
+fn glance_job(name: &str, mcap: &Path, at_s: u32) -> Value {
+    let mut j = job(name, mcap, &recorder::layout::path_beside(mcap), 0, 60);
+    j["time"] = json!(at(at_s));
+    j["glance"] = json!({
+        "label_rgb": recorder::scene::LABEL_RGB,
+        "timeline": "StateTransitions!modes",
+        "events": "Table!events",
+    });
+    j
+}
+
+/// One blob of pixels of one colour in the 3D panel: its box and pixel count.
+#[derive(Debug, Clone, Copy)]
+struct Blob {
+    w: u64,
+    h: u64,
+    n: u64,
+}
+
+fn blobs(v: &Value) -> Vec<Blob> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|b| Blob {
+            w: b["w"].as_u64().unwrap(),
+            h: b["h"].as_u64().unwrap(),
+            n: b["n"].as_u64().unwrap(),
+        })
+        .collect()
+}
+
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort_unstable();
+    v.get(v.len() / 2).copied().unwrap_or(0)
+}
+
+/// Robots bigger than a few pixels, id labels that never melt into each other, the timeline
+/// in the 3D view's colours, and the events up to the seek shown. Returns the number of
+/// separate labels seen.
+fn assert_reads_at_a_glance(r: &Value, min_robot_px: u64) -> usize {
+    let name = r["name"].as_str().unwrap();
+    let g = &r["glance"];
+    assert!(g.is_object(), "{name}: no glance report");
+    // Robot bodies: blobs of mode colours larger than a few pixels (small bits are arrow
+    // heads or anti-aliasing).
+    let bodies: Vec<u64> = blobs(&g["robots"])
+        .iter()
+        .filter(|b| b.n >= 12)
+        .map(|b| b.n)
+        .collect();
+    assert!(!bodies.is_empty(), "{name}: no robot body in the 3D panel");
+    let body = median(bodies.clone());
+    assert!(
+        body >= min_robot_px,
+        "{name}: robots are {body} pixels (median of {bodies:?}), want at least {min_robot_px}"
+    );
+    // Labels: one blob per label (digits of one label are within 2 px of each other). Two
+    // labels run together make a blob taller than one line or wider than two digits.
+    let labels: Vec<Blob> = blobs(&g["labels"])
+        .into_iter()
+        .filter(|b| b.n >= 4)
+        .collect();
+    let line = median(labels.iter().map(|b| b.h).collect());
+    for b in &labels {
+        assert!(
+            b.h * 2 <= line * 3 && b.w <= 2 * line,
+            "{name}: labels overlap: a label blob of {b:?} where one line is {line} px high"
+        );
+    }
+    let tl = &g["timeline_colours"];
+    let go = tl[shared_types::Mode::GoToGoal.name()]
+        .as_u64()
+        .unwrap_or(0);
+    assert!(
+        go >= 50,
+        "{name}: the mode timeline shows no go-to-goal in the 3D view's colour: {tl}"
+    );
+    let events = g["events_text"].as_str().unwrap_or_default();
+    assert!(
+        events.contains("go-to-goal ->"),
+        "{name}: the events table shows no event after the seek: {events:?}"
+    );
+    eprintln!(
+        "{name}: robot bodies median {body} px over {} blobs; {} labels, {line} px high; \
+         timeline colours {tl}",
+        bodies.len(),
+        labels.len()
+    );
+    labels.len()
+}
+
+/// The crowd map: `world-server maps --family crowd --robots 64`, seed 3, its first map.
+fn crowd_map(dir: &Scratch) -> PathBuf {
+    let out = dir.path("crowd");
+    let st = Command::new(bin("world-server"))
+        .args([
+            "maps", "--family", "crowd", "--robots", "64", "--count", "1",
+        ])
+        .args(["--seed", "3", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    out.join("map-000.toml")
+}
+
+/// The layout's promise, checked in the real app at the middle of two runs: Fig. 8's four
+/// robots and a 64-robot crowd, with the screenshots kept for README.
+#[test]
+fn fig8_and_a_64_robot_crowd_read_at_a_glance_in_lichtblick() {
+    let Some(app) = app_or_skip("the real-app glance test") else {
+        return;
+    };
+    let dir = Scratch::new("lichtblick-glance");
+    let fig8 = record(&dir, &scenario_path("fig8-modified-concave"), "fig8", "150");
+    let crowd = record(&dir, &crowd_map(&dir), "crowd-64", "60");
+    let reports = open_in_app(
+        &app,
+        vec![
+            glance_job("fig8-glance", &fig8, 75),
+            glance_job("crowd-64-glance", &crowd, 30),
+        ],
+        &dir,
+    );
+    for r in &reports {
+        assert_plays(r);
+    }
+    let fig8_labels = assert_reads_at_a_glance(&reports[0], 60);
+    assert_eq!(fig8_labels, 4, "Fig. 8: every robot's id, apart");
+    assert_reads_at_a_glance(&reports[1], 25);
+}

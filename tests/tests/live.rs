@@ -14,7 +14,7 @@ use std::path::Path;
 use std::process::Command;
 
 /// Topic and message encoding of every channel, as the recording has them.
-const TOPICS: [(&str, &str); 8] = [
+const TOPICS: [(&str, &str); 9] = [
     ("/world/static", "protobuf"),
     ("/tf", "protobuf"),
     ("/robots/markers", "protobuf"),
@@ -23,6 +23,7 @@ const TOPICS: [(&str, &str); 8] = [
     ("/robots/state", "json"),
     ("/metrics", "json"),
     ("/events", "protobuf"),
+    ("/events/recent", "json"),
 ];
 
 fn summary(path: &Path) -> Value {

@@ -44,6 +44,19 @@ fn record(dir: &Scratch, scenario: &str, name: &str, extra: &[&str]) -> (PathBuf
 }
 
 /// Messages per topic, in file order.
+/// The entries of the metadata record `name` in the file at `path` (empty if none).
+fn metadata_record(path: &Path, name: &str) -> BTreeMap<String, String> {
+    let data = std::fs::read(path).unwrap();
+    mcap::read::LinearReader::new(&data)
+        .unwrap()
+        .filter_map(Result::ok)
+        .find_map(|r| match r {
+            mcap::records::Record::Metadata(m) if m.name == name => Some(m.metadata),
+            _ => None,
+        })
+        .unwrap_or_default()
+}
+
 fn messages(path: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
     let data = std::fs::read(path).unwrap();
     let mut out: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
@@ -56,7 +69,7 @@ fn messages(path: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
     out
 }
 
-const TOPICS: [&str; 8] = [
+const TOPICS: [&str; 9] = [
     "/world/static",
     "/tf",
     "/robots/markers",
@@ -65,6 +78,7 @@ const TOPICS: [&str; 8] = [
     "/robots/state",
     "/metrics",
     "/events",
+    "/events/recent",
 ];
 
 #[test]
@@ -139,6 +153,30 @@ fn a_recorded_comparison_run_reads_back_whole() {
     assert!(
         events.iter().any(|e| e.message.contains("-> follow-wall")),
         "mode switches are logged"
+    );
+    // After a seek the app shows the latest `/events/recent` at or before the time: it
+    // lists every event up to then, newest first.
+    for (t, d) in &msgs["/events/recent"] {
+        let v: Value = serde_json::from_slice(d).unwrap();
+        let so_far: Vec<&(u64, Vec<u8>)> = msgs["/events"].iter().filter(|(e, _)| e <= t).collect();
+        assert_eq!(v["count"], so_far.len(), "events up to {t}");
+        let newest = so_far.last().map(|(_, d)| {
+            foxglove::messages::Log::decode(d.as_slice())
+                .unwrap()
+                .message
+        });
+        assert_eq!(
+            v["events"][0]["message"].as_str().map(str::to_string),
+            newest,
+            "the newest event first at {t}"
+        );
+    }
+    // The recording names what the agents said they ran.
+    let agents = metadata_record(&mcap, "rendezvous_agents");
+    assert!(
+        agents["by_controller"]
+            .contains("modified-nsb (robot-agent 0.1.0 (in-process)): robots 0-9"),
+        "{agents:?}"
     );
 
     // JSON schemas pass Lichtblick's rules.
