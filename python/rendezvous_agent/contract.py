@@ -446,6 +446,48 @@ class AgentPorts:
         return bool(woken)
 
 
+# --- Hello: what this agent runs (shared-types/src/hello.rs, wire.rs) -----------------------
+
+#: This package's version, reported in every hello (pyproject.toml's).
+PACKAGE_VERSION = "0.1.0"
+#: Byte 0 and byte 1 of a hello: the wire codec's version and its ``Hello`` kind.
+WIRE_VERSION = 1
+WIRE_KIND_HELLO = 5
+#: UTF-8 bytes of the controller name, then of the version, each padded with NULs.
+HELLO_NAME_LEN = 64
+HELLO_VERSION_LEN = 32
+
+
+def _cut(text: str, limit: int) -> bytes:
+    """``text`` as UTF-8, cut to ``limit`` bytes at a character boundary."""
+    raw = text.encode("utf-8")[:limit]
+    return raw.decode("utf-8", errors="ignore").encode("utf-8")
+
+
+def encode_hello(controller: str, version: str) -> bytes:
+    """``[1, 5, name (64 bytes), version (32 bytes)]``, as Rust's ``wire::encode_hello``."""
+    name, ver = _cut(controller, HELLO_NAME_LEN), _cut(version, HELLO_VERSION_LEN)
+    return (
+        bytes([WIRE_VERSION, WIRE_KIND_HELLO])
+        + name.ljust(HELLO_NAME_LEN, b"\0")
+        + ver.ljust(HELLO_VERSION_LEN, b"\0")
+    )
+
+
+def hello_file(run: str, robot: int) -> Path:
+    """``<run dir>/agents/<robot>.hello``, which the server and the recorder read."""
+    return runs_dir() / run / "agents" / f"{robot}.hello"
+
+
+def write_hello(run: str, robot: int, controller: str, version: str) -> None:
+    """Says what this agent runs: its hello file, written whole (temporary file, rename)."""
+    f = hello_file(run, robot)
+    f.parent.mkdir(parents=True, exist_ok=True)
+    tmp = f.with_name(f"{robot}.hello.{os.getpid()}")
+    tmp.write_bytes(encode_hello(controller, version))
+    os.replace(tmp, f)
+
+
 # --- Server liveness -----------------------------------------------------------------------
 
 

@@ -13,6 +13,7 @@ import argparse
 import enum
 import math
 import os
+import platform
 import signal
 import sys
 import time
@@ -71,9 +72,27 @@ def _command(robot: int, tick: int, answer) -> c.Command:
     return c.Command(robot_id=robot, mode=mode, tick=tick, velocity=c.Point2(vx, vy))
 
 
-def _join(ports: c.AgentPorts, run: str, robot: int, join_timeout: float, stop: _Flag):
-    """Waits for the configuration and says joined; the configuration, or how the run ended
-    before it came."""
+def default_name(controller: Controller) -> str:
+    """What an agent reports unless told: ``<script>:<function>``, e.g. ``nsb.py:controller``."""
+    script = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else "python"
+    return f"{script}:{getattr(controller, '__name__', type(controller).__name__)}"
+
+
+def default_version() -> str:
+    """``rendezvous_agent 0.1.0 (Python 3.11.2)``."""
+    return f"rendezvous_agent {c.PACKAGE_VERSION} (Python {platform.python_version()})"
+
+
+def _join(
+    ports: c.AgentPorts,
+    run: str,
+    robot: int,
+    join_timeout: float,
+    stop: _Flag,
+    hello: Tuple[str, str],
+):
+    """Waits for the configuration, says what it runs (``hello``: name, version) and that it
+    joined; the configuration, or how the run ended before it came."""
     deadline = time.monotonic() + join_timeout
     quiet = True
     while True:
@@ -93,13 +112,26 @@ def _join(ports: c.AgentPorts, run: str, robot: int, join_timeout: float, stop: 
             raise AgentError(f"no configuration from the server within {join_timeout} s")
     if config.robot_id != robot:
         raise AgentError(f"configuration for robot {config.robot_id} sent to robot {robot}")
+    try:
+        c.write_hello(run, robot, *hello)
+    except OSError as e:
+        raise AgentError(f"writing this agent's hello: {e}")
     ports.say_joined()
     return config
 
 
-def run_agent(controller: Controller, run: str, robot: int, join_timeout: float = 10.0) -> Exit:
+def run_agent(
+    controller: Controller,
+    run: str,
+    robot: int,
+    join_timeout: float = 10.0,
+    name: Optional[str] = None,
+    version: Optional[str] = None,
+) -> Exit:
     """Runs robot ``robot`` of run ``run`` until the server stops it or goes away, or a
-    signal arrives. Raises :class:`AgentError` when it cannot."""
+    signal arrives. Raises :class:`AgentError` when it cannot. When it joins it tells the
+    server ``name`` and ``version`` (defaults: :func:`default_name`, :func:`default_version`),
+    which the run's summary, end table and recording report."""
     if c.live_server_pid(run) is None:
         raise AgentError(
             f"no world server is running run {run} (no live server in {c.runs_dir() / run})", 2
@@ -112,7 +144,8 @@ def run_agent(controller: Controller, run: str, robot: int, join_timeout: float 
         ports = c.AgentPorts(run, robot)
     except c.NoSuchRobot as e:
         raise AgentError(str(e), 2) from None
-    config = _join(ports, run, robot, join_timeout, stop)
+    hello = (name or default_name(controller), version or default_version())
+    config = _join(ports, run, robot, join_timeout, stop, hello)
     if isinstance(config, Exit):
         return config
     while True:
@@ -153,18 +186,25 @@ def _arguments(argv: Optional[Sequence[str]]) -> argparse.Namespace:
     return args
 
 
-def run(controller: Controller, argv: Optional[List[str]] = None) -> None:
+def run(
+    controller: Controller,
+    argv: Optional[List[str]] = None,
+    name: Optional[str] = None,
+    version: Optional[str] = None,
+) -> None:
     """The whole agent process: parses ``--run ID --id N`` (or the environment), runs
     ``controller`` every tick and exits as ``robot-agent`` does: 0 when stopped or
-    interrupted, 1 when the server went away or something failed, 2 for no such run."""
+    interrupted, 1 when the server went away or something failed, 2 for no such run.
+    ``name`` and ``version`` are what it reports when it joins (see :func:`run_agent`)."""
     args = _arguments(argv)
-    name = f"python agent {args.id}"
+    who = f"python agent {args.id}"
     try:
-        ended = run_agent(controller, args.run, args.id, min(max(args.join_timeout, 0.0), 3600.0))
+        timeout = min(max(args.join_timeout, 0.0), 3600.0)
+        ended = run_agent(controller, args.run, args.id, timeout, name, version)
     except AgentError as e:
-        print(f"{name}: {e}", file=sys.stderr)
+        print(f"{who}: {e}", file=sys.stderr)
         sys.exit(e.exit_code)
     if ended is Exit.SERVER_GONE:
-        print(f"{name}: the world server of run {args.run} is gone; exiting", file=sys.stderr)
+        print(f"{who}: the world server of run {args.run} is gone; exiting", file=sys.stderr)
         sys.exit(1)
     sys.exit(0)

@@ -5,6 +5,7 @@
 //! `zenoh`).
 
 use crate::Agent;
+use shared_types::wire::AgentHello;
 use shared_types::{AgentConfig, Command, Sensing};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -73,6 +74,11 @@ pub trait AgentTransport {
         &mut self,
         timeout: Duration,
     ) -> Result<Result<AgentConfig, AgentExit>, AgentError>;
+    /// Tells the server what this agent runs (before [`joined`](Self::joined)), so the run
+    /// names what moved its robot. A transport that cannot carry it says nothing.
+    fn hello(&mut self, _hello: &AgentHello) -> Result<(), AgentError> {
+        Ok(())
+    }
     /// Tells the server this agent is configured and listens for sensing.
     fn joined(&mut self) -> Result<(), AgentError>;
     /// Waits up to `timeout` for sensing.
@@ -105,19 +111,56 @@ pub fn drive(
     stop: &AtomicBool,
     brain: Brain,
 ) -> Result<AgentExit, AgentError> {
+    let join = Join {
+        id,
+        timeout: join_timeout,
+        stop,
+    };
     match brain {
-        Brain::Controller => drive_with(link, id, join_timeout, stop, |config| {
-            let mut agent = Agent::new(config);
-            move |s: &Sensing| agent.step(s)
-        }),
-        Brain::Echo => drive_with(link, id, join_timeout, stop, |_| {
-            move |s: &Sensing| Command {
-                robot_id: id,
-                tick: s.tick,
-                ..Command::default()
-            }
-        }),
+        Brain::Controller => drive_named(
+            link,
+            join,
+            |c| AgentHello::new(c.params.kind.name(), VERSION),
+            |config| {
+                let mut agent = Agent::new(config);
+                move |s: &Sensing| agent.step(s)
+            },
+        ),
+        Brain::Echo => drive_named(
+            link,
+            join,
+            |_| AgentHello::new("echo", VERSION),
+            |_| {
+                move |s: &Sensing| Command {
+                    robot_id: id,
+                    tick: s.tick,
+                    ..Command::default()
+                }
+            },
+        ),
     }
+}
+
+/// The version an agent of this crate reports: `robot-agent 0.1.0`.
+pub const VERSION: &str = concat!("robot-agent ", env!("CARGO_PKG_VERSION"));
+
+/// Who joins, within what time, stopped by what.
+#[derive(Clone, Copy)]
+pub struct Join<'a> {
+    pub id: u32,
+    pub timeout: Duration,
+    pub stop: &'a AtomicBool,
+}
+
+/// What a controller of one's own reports unless it names itself ([`drive_named`]): this
+/// program's file name, and this crate's version with `(own policy)`.
+pub fn own_policy_hello() -> AgentHello {
+    let program = std::env::args_os()
+        .next()
+        .map(std::path::PathBuf::from)
+        .and_then(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .unwrap_or_else(|| "custom".into());
+    AgentHello::new(&program, &format!("{VERSION} (own policy)"))
 }
 
 /// [`drive`] with a policy of the caller's own: `make` builds it from the robot's
@@ -129,6 +172,27 @@ pub fn drive_with<P: Policy>(
     stop: &AtomicBool,
     make: impl FnOnce(AgentConfig) -> P,
 ) -> Result<AgentExit, AgentError> {
+    let join = Join {
+        id,
+        timeout: join_timeout,
+        stop,
+    };
+    drive_named(link, join, |_| own_policy_hello(), make)
+}
+
+/// [`drive_with`] that says what it runs: `hello` names the controller from the robot's
+/// configuration, and the agent tells the server before it joins.
+pub fn drive_named<P: Policy>(
+    link: &mut dyn AgentTransport,
+    join: Join<'_>,
+    hello: impl FnOnce(&AgentConfig) -> AgentHello,
+    make: impl FnOnce(AgentConfig) -> P,
+) -> Result<AgentExit, AgentError> {
+    let Join {
+        id,
+        timeout: join_timeout,
+        stop,
+    } = join;
     let config = match link.configuration(join_timeout)? {
         Ok(c) => c,
         Err(exit) => return Ok(exit),
@@ -139,6 +203,7 @@ pub fn drive_with<P: Policy>(
             config.robot_id
         )));
     }
+    link.hello(&hello(&config))?;
     link.joined()?;
     serve(link, make(config), stop)
 }

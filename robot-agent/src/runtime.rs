@@ -15,6 +15,7 @@ pub use crate::link::{AgentError, AgentExit, Brain};
 use iceoryx2::port::listener::ListenerWaitError;
 use shared_types::contract::{self, AgentEventKind, AgentPorts, ContractError, ControlKind, Wake};
 use shared_types::services::{self, RunId};
+use shared_types::wire::AgentHello;
 use shared_types::{AgentConfig, Command, Sensing};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -150,6 +151,12 @@ impl AgentTransport for Link<'_> {
                 }
             }
         }
+    }
+
+    /// A file in the run's directory (`shared_types::hello`), which is on this host.
+    fn hello(&mut self, hello: &AgentHello) -> Result<(), AgentError> {
+        shared_types::hello::write(self.run, self.ports.robot, hello)
+            .map_err(|e| failed(format!("writing this agent's hello: {e}")))
     }
 
     fn joined(&mut self) -> Result<(), AgentError> {

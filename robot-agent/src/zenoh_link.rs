@@ -213,6 +213,13 @@ impl AgentTransport for ZenohLink {
         }
     }
 
+    fn hello(&mut self, hello: &wire::AgentHello) -> Result<(), AgentError> {
+        self.session
+            .put(keys::hello(&self.run, self.id), wire::encode_hello(hello))
+            .wait()
+            .map_err(zerr("saying hello"))
+    }
+
     fn joined(&mut self) -> Result<(), AgentError> {
         let token = self
             .session

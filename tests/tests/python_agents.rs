@@ -86,6 +86,31 @@ fn python_contract(args: &[&str]) -> Value {
     serde_json::from_slice(&out.stdout).expect("the contract module prints JSON")
 }
 
+/// The Python package's hello is byte for byte Rust's `wire::encode_hello`, long and
+/// non-ASCII text cut the same way.
+#[test]
+fn a_python_hello_is_the_rust_hello() {
+    let cases = [
+        ("nsb.py:Agent", "rendezvous_agent 0.1.0 (Python 3.11.2)"),
+        ("é".repeat(40).leak() as &str, "v".repeat(40).leak() as &str),
+    ];
+    for (name, version) in cases {
+        let code = format!(
+            "from rendezvous_agent import contract as c; print(c.encode_hello({name:?}, {version:?}).hex())"
+        );
+        let out = checked(
+            Process::new(python())
+                .args(["-c", &code])
+                .env("PYTHONPATH", root().join("python")),
+            "python encode_hello",
+        );
+        let py = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        let rust = shared_types::wire::encode_hello(&shared_types::wire::AgentHello::new(name, version));
+        let hex: String = rust.iter().map(|b| format!("{b:02x}")).collect();
+        assert_eq!(py, hex, "{name:?}");
+    }
+}
+
 /// `{type_name: {size, align, fields: {name: offset}}}` of one Rust message struct.
 macro_rules! rust_layout {
     ($t:ty { $($field:ident),* $(,)? }) => {
@@ -299,8 +324,33 @@ fn python_run(runs: &Runs, scenario: &str, run_id: &str, agent: &str, args: &[&s
         "a python agent missed a tick"
     );
     assert_eq!(summary["refused_commands"], 0);
+    assert_python_named_itself(&summary, agent, 0..summary["robots"].as_u64().unwrap());
     runs.assert_clean(run_id);
     summary
+}
+
+/// The summary says robots `robots` ran the Python script of `agent` (`<script>:<function>`,
+/// version `rendezvous_agent ... (Python ...)`), as the agents said when they joined.
+fn assert_python_named_itself(summary: &Value, agent: &str, robots: std::ops::Range<u64>) {
+    let script = Path::new(agent.split_whitespace().last().unwrap())
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    let groups = summary["reported_controllers"].as_array().unwrap();
+    let py = groups
+        .iter()
+        .find(|g| {
+            g["version"]
+                .as_str()
+                .unwrap()
+                .starts_with("rendezvous_agent 0.1.0 (Python 3")
+        })
+        .unwrap_or_else(|| panic!("no Python agent named itself: {groups:?}"));
+    let name = py["controller"].as_str().unwrap();
+    assert!(name.starts_with(&format!("{script}:")), "{name}");
+    let want: Vec<u64> = robots.collect();
+    assert_eq!(py["robots"], json!(want), "{groups:?}");
 }
 
 fn in_process_digest(scenario: &str, overrides: Overrides) -> String {
@@ -703,4 +753,61 @@ fn a_python_agent_stops_on_sigterm_while_its_server_ticks() {
     rendezvous_tests::kill(srv.0.id(), "TERM");
     assert_eq!(srv.0.wait().unwrap().code(), Some(143));
     runs.assert_clean("py-term");
+}
+
+/// A mixed run: robot 0 is a Python agent started by hand (`--spawn-skip 0`), robots 1-9
+/// the server's robot-agents. The summary and the end table say which robot ran what.
+#[test]
+fn a_mixed_run_says_which_robot_ran_what() {
+    let runs = Runs::new("py-mixed");
+    let summary = runs.0.path("mixed.json");
+    let mut srv = Process::new(bin("world-server"));
+    srv.arg("run")
+        .arg(scenario_path("fig7-modified-swarm"))
+        .args(["--duration", "3", "--no-record", "--spawn-skip", "0"])
+        .args(["--run-id", "py-mixed", "--summary"])
+        .arg(&summary)
+        .env(RUNS_DIR_ENV, runs.dir())
+        .stdout(std::process::Stdio::piped());
+    let srv = srv.spawn().unwrap();
+    let pid_file = runs.dir().join("py-mixed").join("server.pid");
+    assert!(wait(30, || pid_file.exists()), "the server never started");
+    let agent = root().join("examples/python/nsb.py");
+    let mut py = Reaped(
+        Process::new(python())
+            .arg(&agent)
+            .args(["--run", "py-mixed", "--id", "0"])
+            .env(RUNS_DIR_ENV, runs.dir())
+            .spawn()
+            .unwrap(),
+    );
+    let out = srv.wait_with_output().unwrap();
+    let table = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(out.status.success(), "{table}");
+    assert!(wait(10, || py.exited()), "the Python agent did not leave");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_python_named_itself(&v, &agent.display().to_string(), 0..1);
+    let rust = v["reported_controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|g| g["version"] == "robot-agent 0.1.0")
+        .expect("the robot-agents named themselves");
+    assert_eq!(rust["controller"], "modified-nsb");
+    assert_eq!(rust["robots"], json!((1..10).collect::<Vec<u32>>()));
+    assert_eq!(v["unreported_robots"], json!([]));
+    let said = table
+        .lines()
+        .find(|l| l.trim_start().starts_with("agents said"))
+        .unwrap_or_else(|| panic!("no `agents said` row:\n{table}"));
+    assert!(
+        said.contains("nsb.py:Agent (rendezvous_agent 0.1.0"),
+        "{said}"
+    );
+    assert!(said.contains("): robot 0;"), "{said}");
+    assert!(
+        said.contains("modified-nsb (robot-agent 0.1.0): robots 1-9"),
+        "{said}"
+    );
+    runs.assert_clean("py-mixed");
 }

@@ -151,6 +151,19 @@ impl InProcessRecording {
         }
     }
 
+    /// Notes what the agents run (the `rendezvous_agents` metadata record).
+    pub fn note_agents(
+        &mut self,
+        hellos: &[Option<shared_types::wire::AgentHello>],
+    ) -> Result<(), RecordError> {
+        let Some(r) = self.rec.as_mut() else {
+            return Ok(());
+        };
+        let path = self.path.clone();
+        r.note_agents(hellos)
+            .map_err(|cause| RecordError::Write { path, cause })
+    }
+
     pub fn finish(&mut self) -> Result<Option<RecorderReport>, RecordError> {
         let Some(r) = self.rec.take() else {
             return Ok(None);

@@ -1,5 +1,6 @@
 //! What a person sees: the progress bar while a run goes and the table at its end.
 
+use super::printable::printable;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rendezvous_engine::run::ProgressSink;
 use rendezvous_engine::run::plan::Timing;
@@ -68,11 +69,40 @@ fn controller(s: &RunSummary) -> String {
     }
 }
 
+/// What the agents said they run when they joined, robots grouped by it (text from the
+/// agents made safe for a terminal).
+fn agents_said(s: &RunSummary) -> String {
+    use shared_types::hello::ranges;
+    let r = &s.reported;
+    let mut parts: Vec<String> = r
+        .reported_controllers
+        .iter()
+        .map(|g| {
+            let robots = if g.robots.len() == 1 {
+                "robot"
+            } else {
+                "robots"
+            };
+            printable(&format!(
+                "{} ({}): {robots} {}",
+                g.controller,
+                g.version,
+                ranges(&g.robots)
+            ))
+        })
+        .collect();
+    if !r.unreported_robots.is_empty() {
+        parts.push(format!("nothing: robots {}", ranges(&r.unreported_robots)));
+    }
+    parts.join("; ")
+}
+
 /// The rows every run has.
 fn rows(s: &RunSummary) -> Vec<(&'static str, String)> {
     vec![
         ("scenario", s.scenario.clone()),
         ("controller", controller(s)),
+        ("agents said", agents_said(s)),
         ("agents / mode", format!("{} / {}", s.agents, s.mode)),
         (
             "robots reached",

@@ -7,6 +7,7 @@ pub mod observe;
 mod outcome_observers;
 mod pacing;
 pub mod plan;
+pub mod reported;
 pub mod summary;
 
 use crate::record::{FrameSink, InProcessRecording, ProcessRecording, Tee, world_info};
@@ -153,6 +154,8 @@ fn run_in_process(plan: &RunPlan, progress: &mut dyn ProgressSink) -> Result<Fin
     let sink = tee.is_active().then_some(&mut tee as &mut dyn FrameSink);
     let mut summary = run_with_link(plan, &mut link, sink, progress)?;
     if let Some(r) = rec.as_mut() {
+        r.note_agents(&reported::in_process_hellos(plan))
+            .map_err(RunError::Record)?;
         summary.recorder = r.finish().map_err(RunError::Record)?;
     }
     Ok(end_live(plan, live, summary))
@@ -196,6 +199,8 @@ fn run_with_agent_processes(
         live: live.as_ref(),
     };
     let mut summary = run_with_link(plan, link.as_mut(), Some(&mut tee), progress)?;
+    let hellos = reported::process_hellos(run, plan.scenario.robot_count());
+    summary.reported = reported::Reported::from_hellos(&hellos);
     summary.teardown = link.shut_down();
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));

@@ -218,6 +218,10 @@ pub struct RunSummary {
     /// Threads the in-process work (sensing, in-process agents, integration) was spread
     /// over (`--threads`); 1 when it all ran on the tick loop's thread.
     pub threads: usize,
+    /// What moved the robots as the agents said it when they joined:
+    /// `reported_controllers` (controller, version, robots) and `unreported_robots`.
+    #[serde(flatten)]
+    pub reported: super::reported::Reported,
 }
 
 impl RunSummary {
@@ -306,6 +310,11 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         outcome: Outcome::Slow,
         stop_when: plan.stop_when,
         threads: plan.workers.threads(),
+        reported: if plan.agents_mode() == AgentsMode::InProcess {
+            super::reported::Reported::from_hellos(&super::reported::in_process_hellos(plan))
+        } else {
+            super::reported::Reported::default()
+        },
     }
 }
 

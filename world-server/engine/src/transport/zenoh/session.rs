@@ -33,6 +33,7 @@ pub(super) struct Declared {
     pub control: Vec<Publisher<'static>>,
     _commands: Subscriber<()>,
     _alive: Subscriber<()>,
+    _hellos: Subscriber<()>,
     _config: Queryable<()>,
     _token: LivelinessToken,
     pub session: zenoh::Session,
@@ -71,7 +72,8 @@ impl Declared {
             control.push(publisher(&session, keys::control(run, c.robot_id))?);
         }
         let commands = commands(&session, run, tx.clone())?;
-        let alive = alive(&session, run, tx)?;
+        let alive = alive(&session, run, tx.clone())?;
+        let hellos = hellos(&session, run, tx)?;
         let config = queryable(&session, run, configs)?;
         let token = session
             .liveliness()
@@ -83,6 +85,7 @@ impl Declared {
             control,
             _commands: commands,
             _alive: alive,
+            _hellos: hellos,
             _config: config,
             _token: token,
             session,
@@ -147,6 +150,33 @@ fn alive(
         })
         .wait()
         .map_err(zerr(format!("liveliness subscriber {key}")))
+}
+
+/// Keeps every agent's hello as its file in the run's directory (`shared_types::hello`),
+/// where the summary and the recorder read it as they do for iceoryx2 agents.
+fn hellos(
+    session: &zenoh::Session,
+    run: &str,
+    tx: Sender<Incoming>,
+) -> Result<Subscriber<()>, LinkError> {
+    let key = keys::every_robot(run, "hello");
+    let run_id = shared_types::services::RunId::parse(run).map_err(LinkError)?;
+    session
+        .declare_subscriber(key.clone())
+        .callback(move |s: Sample| {
+            let robot = keys::robot_of(s.key_expr().as_str());
+            let kept = match (robot, wire::decode_hello(&s.payload().to_bytes())) {
+                (Some(k), Ok(h)) => shared_types::hello::write(&run_id, k, &h)
+                    .map_err(|e| format!("keeping the hello of robot {k}: {e}")),
+                (_, Err(e)) => Err(format!("{}: {e}", s.key_expr())),
+                (None, Ok(_)) => Err(format!("a hello on {}", s.key_expr())),
+            };
+            if let Err(e) = kept {
+                let _ = tx.send(Incoming::Unreadable(e));
+            }
+        })
+        .wait()
+        .map_err(zerr(format!("subscriber {key}")))
 }
 
 /// Answers `rdv/<run>/robot/<k>/config` with robot `k`'s configuration.
