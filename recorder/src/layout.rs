@@ -19,9 +19,10 @@ pub const SHIPPED_ROBOTS: usize = 10;
 pub const SHIPPED_BOUNDS: [[f64; 2]; 2] = [[0.0, 0.0], [100.0, 100.0]];
 /// Robots whose mode rows the State Transitions panel shows.
 const MODE_ROWS: usize = 4;
-/// Orthographic camera distance per unit of the framed box's larger side: 1.2 shows a square
-/// box whole in the 3D panel.
-const FIT: f64 = 1.2;
+/// Width over height of the layout's 3D panel (60% of the window's width, most of its
+/// height: 1.1 on a 1600 x 1000 window). Lichtblick's orthographic camera shows `distance`
+/// metres from top to bottom, so a box `w` wide and `h` high needs `max(h, w / ASPECT)`.
+const ASPECT: f64 = 1.1;
 /// The margin around where the robots went, as a share of the box's larger side, and at
 /// least [`MIN_MARGIN`] metres.
 const MARGIN: f64 = 0.08;
@@ -63,11 +64,19 @@ pub fn path_beside(recording: &Path) -> PathBuf {
 
 /// The layout for a world with these bounds and robot count, framed on all of it.
 pub fn for_world(bounds: [[f64; 2]; 2], robots: usize) -> Value {
+    let [[x0, y0], [x1, y1]] = bounds;
+    let centre = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
     for_view(&View {
         bounds,
-        frame: bounds,
+        frame: framing(Some(bounds), centre, 0.0, bounds),
         robots,
     })
+}
+
+/// The orthographic camera's distance that shows `frame` whole in the 3D panel.
+fn camera_distance(frame: [[f64; 2]; 2]) -> f64 {
+    let [[x0, y0], [x1, y1]] = frame;
+    (y1 - y0).max((x1 - x0) / ASPECT).max(1e-3)
 }
 
 /// The layout of one recording.
@@ -135,7 +144,6 @@ fn three_d(v: &View) -> Value {
     let world_side = w.max(h);
     let step = grid_step(world_side);
     let [[f0, g0], [f1, g1]] = v.frame;
-    let side = (f1 - f0).max(g1 - g0).max(1e-3);
     let frames: serde_json::Map<String, Value> = (0..v.robots)
         .map(|i| (format!("frame:robot_{i}"), json!({ "visible": false })))
         .collect();
@@ -143,7 +151,7 @@ fn three_d(v: &View) -> Value {
         "foxglovePanelTitle": "World (top-down)",
         "cameraState": {
             "perspective": false,
-            "distance": FIT * side,
+            "distance": camera_distance(v.frame),
             "phi": 0.001,
             "thetaOffset": 0,
             "targetOffset": [(f0 + f1) / 2.0, (g0 + g1) / 2.0, 0],
@@ -212,7 +220,8 @@ mod tests {
         let l = for_world([[-50.0, 0.0], [150.0, 100.0]], 3);
         let cam = &l["configById"]["3D!rendezvous"]["cameraState"];
         assert_eq!(cam["targetOffset"], json!([50.0, 50.0, 0]));
-        assert_eq!(cam["distance"], json!(240.0));
+        // 200 x 100 plus 8% of 200 on every side, 232 wide: 232 / 1.1 > 132 high.
+        assert_eq!(cam["distance"], json!(232.0 / ASPECT));
         let hidden = &l["configById"]["3D!rendezvous"]["transforms"];
         assert_eq!(hidden.as_object().unwrap().len(), 3);
         assert_eq!(grid_step(100.0), 10.0);
@@ -263,9 +272,9 @@ mod tests {
         });
         let cam = &l["configById"]["3D!rendezvous"]["cameraState"];
         assert_eq!(cam["targetOffset"], json!([44.5, 40.0, 0]));
-        assert_eq!(cam["distance"], json!(FIT * (57.0 + 2.0 * m)));
+        assert_eq!(cam["distance"], json!((57.0 + 2.0 * m) / ASPECT));
         // Well inside the world: the robots are bigger than in the unframed view.
-        assert!(cam["distance"].as_f64().unwrap() < 0.7 * FIT * 100.0);
+        assert!(cam["distance"].as_f64().unwrap() < 0.7 * 100.0);
         // A small group: the margin is at least MIN_MARGIN.
         let tiny = framing(
             Some([[5.0, 5.0], [6.0, 6.0]]),

@@ -13,6 +13,7 @@ pub mod describe;
 pub mod error;
 pub mod info;
 pub mod json;
+pub mod labels;
 pub mod layout;
 pub mod live;
 pub mod options;

@@ -2,6 +2,7 @@
 //! so seeking (which backfills only the latest message per topic) always shows everything.
 
 use crate::info::{ObstacleInfo, WorldInfo};
+use crate::labels::{self, Label, Labels};
 use crate::palette;
 use crate::triangulate::triangulate;
 use foxglove::messages::{
@@ -38,36 +39,21 @@ pub fn mode_color(mode: Mode) -> Color {
     )
 }
 
-/// Robots up to which every robot carries its id; above it, a crowd, only robots in a mode
-/// other than go-to-goal do (the ones worth a look), so ids never fill the view.
-pub const LABEL_EVERY_ROBOT_UP_TO: usize = 16;
-/// Id labels' colour, 0-255: a dark blue nothing else in the scene has, so the real-app test
-/// can find the labels in a screenshot.
-pub const LABEL_RGB: [u8; 3] = [20, 20, 80];
-
-/// Whether robot `mode`'s body carries its id in a run of `robots` robots.
-pub fn labelled(robots: usize, mode: Mode) -> bool {
-    robots <= LABEL_EVERY_ROBOT_UP_TO || mode != Mode::GoToGoal
-}
-
-/// A robot's id label: sized in metres (one robot diameter high), so it scales with the
-/// view like the bodies and two labels overlap only where two bodies would; just above the
-/// body, clear of the velocity arrows.
-fn id_label(i: usize, at: Point2, radius: f64) -> TextPrimitive {
-    let [r, g, b] = LABEL_RGB;
-    let size = 2.0 * radius;
+/// A robot's id label (see [`labels`]): billboard text of a fixed pixel height.
+fn id_label(l: &Label) -> TextPrimitive {
+    let [r, g, b] = labels::LABEL_RGB;
     TextPrimitive {
-        pose: Some(pose(at.x, at.y + radius + 0.6 * size, 0.4, 0.0)),
+        pose: Some(pose(l.at.x, l.at.y, 0.4, 0.0)),
         billboard: true,
-        font_size: size,
-        scale_invariant: false,
+        font_size: l.px,
+        scale_invariant: true,
         color: Some(rgba(
             f64::from(r) / 255.0,
             f64::from(g) / 255.0,
             f64::from(b) / 255.0,
             1.0,
         )),
-        text: format!("{i}"),
+        text: format!("{}", l.robot),
     }
 }
 
@@ -271,8 +257,13 @@ fn arrow(from: Point2, v: Point2, color: Color, z: f64) -> Option<ArrowPrimitive
 }
 
 /// `/robots/markers`: bodies coloured by mode, applied-velocity and commanded-velocity arrows,
-/// id labels ([`labelled`]).
+/// id labels (`labels.rs`).
 pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
+    let [[x0, y0], [x1, y1]] = info.bounds;
+    let policy = Labels::new(robots.len(), info.radius, (x1 - x0).max(y1 - y0));
+    let mode_of = |r: &RobotFrame| Mode::from_u32(r.mode).unwrap_or(Mode::Missed);
+    let placed = policy.place(robots.iter().map(|r| (r.sensing.position, mode_of(r))));
+    let mut next = placed.iter().peekable();
     let entities = robots
         .iter()
         .enumerate()
@@ -300,8 +291,8 @@ pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneU
                 .extend(arrow(x, r.velocity, rgba(0.1, 0.1, 0.1, 1.0), 0.25));
             e.arrows
                 .extend(arrow(x, r.command, rgba(0.9, 0.2, 0.2, 0.8), 0.3));
-            if labelled(robots.len(), mode) {
-                e.texts.push(id_label(i, x, info.radius));
+            if let Some(l) = next.next_if(|l| l.robot == i) {
+                e.texts.push(id_label(l));
             }
             e
         })
@@ -374,8 +365,9 @@ pub fn trails(trails: &[VecDeque<Point2>], ts: Timestamp) -> SceneUpdate {
 mod tests {
     use super::*;
 
-    fn world(robots: usize) -> WorldInfo {
-        WorldInfo {
+    #[test]
+    fn bodies_have_their_modes_timeline_colour_and_labels_their_pixel_size() {
+        let info = WorldInfo {
             scenario: "t".into(),
             description: None,
             scenario_file: None,
@@ -383,7 +375,7 @@ mod tests {
             bounds: [[0.0, 0.0], [100.0, 100.0]],
             dt: 0.01,
             seed: 1,
-            robots,
+            robots: 2,
             radius: 0.5,
             safe_distance: 2.0,
             sensing_range: 4.0,
@@ -393,56 +385,17 @@ mod tests {
             circulation: "paper".into(),
             obstacles: vec![],
             settings: Default::default(),
-        }
-    }
-
-    /// `n` robots 2 m apart; every third one avoids a robot, the others go to the goal.
-    fn frames(n: usize) -> Vec<RobotFrame> {
-        (0..n)
-            .map(|i| {
-                let mut f = RobotFrame::default();
-                f.sensing.position = Point2::new(2.0 * (i % 8) as f64, 2.0 * (i / 8) as f64);
-                f.mode = if i % 3 == 0 {
-                    Mode::AvoidRobot
-                } else {
-                    Mode::GoToGoal
-                } as u32;
-                f
-            })
-            .collect()
-    }
-
-    fn labels(n: usize) -> Vec<(usize, TextPrimitive)> {
-        let m = markers(&world(n), &frames(n), timestamp(0));
-        m.entities
-            .iter()
-            .enumerate()
-            .flat_map(|(i, e)| e.texts.iter().map(move |t| (i, t.clone())))
-            .collect()
-    }
-
-    #[test]
-    fn a_small_group_labels_every_robot_and_a_crowd_only_those_not_going_to_the_goal() {
-        assert_eq!(labels(4).len(), 4);
-        let crowd = labels(64);
-        let want: Vec<usize> = (0..64).filter(|i| i % 3 == 0).collect();
-        assert_eq!(crowd.iter().map(|(i, _)| *i).collect::<Vec<_>>(), want);
-        // Sized in metres: a robot diameter high, above its body, so two labels overlap
-        // only where two bodies would.
-        for (i, t) in &crowd {
-            assert_eq!(t.text, i.to_string());
-            assert!(!t.scale_invariant);
-            assert_eq!(t.font_size, 1.0);
-            let y = t.pose.as_ref().unwrap().position.as_ref().unwrap().y;
-            assert!((y - (2.0 * (*i / 8) as f64 + 0.5 + 0.6)).abs() < 1e-12);
-        }
-    }
-
-    #[test]
-    fn bodies_have_their_modes_timeline_colour() {
-        let m = markers(&world(3), &frames(3), timestamp(0));
-        let c = m.entities[0].cylinders[0].color.clone().unwrap();
+        };
+        let mut f = [RobotFrame::default(); 2];
+        f[1].mode = Mode::AvoidRobot as u32;
+        f[1].sensing.position = Point2::new(10.0, 0.0);
+        let m = markers(&info, &f, timestamp(0));
+        let c = m.entities[1].cylinders[0].color.clone().unwrap();
         let [r, g, b] = palette::mode_rgb(Mode::AvoidRobot);
         assert_eq!([c.r, c.g, c.b], [r, g, b].map(|v| f64::from(v) / 255.0));
+        let t = &m.entities[1].texts[0];
+        assert_eq!(t.text, "1");
+        assert!(t.scale_invariant);
+        assert_eq!(t.font_size, labels::SMALL_PX);
     }
 }

@@ -6,9 +6,10 @@
 //
 // CONFIG: { app: folder of the web build, chromium: executable, colours: { mode: [r,g,b] },
 //           jobs: [{ name, mcap, layout, time (RFC3339), shot (PNG path), wait_s, glance? }] }
-//         `glance` ({ label_rgb, timeline, events }: the labels' colour and the layout ids of
-//         the mode timeline and the events table) asks for the blobs of robot bodies and id
-//         labels in the 3D panel, the timeline's mode-colour pixels and the table's text.
+//         `glance` ({ body_colours, timeline, events }: every
+//         mode's colour, and the layout ids of the mode timeline and the events table) seeks
+//         one step, as a user would, and asks for the blobs of robot bodies and id labels in
+//         the 3D panel, the timeline's mode-colour pixels and the table's text.
 //         A live job has `ws` (ws://HOST:PORT of `world-server run --live`) instead of
 //         `mcap` and `time`: the app opens it as a Foxglove WebSocket connection.
 //
@@ -98,11 +99,14 @@ async function countColours(page, png, colours, tol = 30) {
   );
 }
 
-// Connected blobs of pixels (8-neighbours, within `gap` pixels of each other) whose colour is
-// within `tol` of one of `colours`: their bounding boxes and pixel counts, in the page.
-async function blobs(page, png, colours, tol, gap) {
+// Connected blobs of pixels (within `gap` pixels of each other) whose colour is within `tol`
+// of one of `colours`, or, with `ink`, of the id labels' dark blue as thin anti-aliased text
+// draws it on white (grey with more blue: r = g, b above them; so neither the grey trails
+// and arrows nor the coloured bodies), left of `ink.right_px` (the panel's own toolbar is
+// there): their boxes and pixel counts.
+async function blobs(page, png, colours, tol, gap, ink = null) {
   return page.evaluate(
-    async (png, colours, tol, gap) => {
+    async (png, colours, tol, gap, ink) => {
       const blob = await (await fetch(`data:image/png;base64,${png}`)).blob();
       const img = await createImageBitmap(blob);
       const c = new OffscreenCanvas(img.width, img.height);
@@ -113,7 +117,11 @@ async function blobs(page, png, colours, tol, gap) {
       const hit = new Uint8Array(w * h);
       for (let i = 0; i < w * h; i++) {
         const [r, gr, b] = [px[4 * i], px[4 * i + 1], px[4 * i + 2]];
-        hit[i] = colours.some(([cr, cg, cb]) => Math.abs(r - cr) <= tol && Math.abs(gr - cg) <= tol && Math.abs(b - cb) <= tol) ? 1 : 0;
+        if (ink) {
+          hit[i] = i % w < w - ink.right_px && Math.abs(r - gr) <= 4 && b - r >= 6 && r <= 215 ? 1 : 0;
+        } else {
+          hit[i] = colours.some(([cr, cg, cb]) => Math.abs(r - cr) <= tol && Math.abs(gr - cg) <= tol && Math.abs(b - cb) <= tol) ? 1 : 0;
+        }
       }
       const seen = new Uint8Array(w * h);
       const out = [];
@@ -144,19 +152,29 @@ async function blobs(page, png, colours, tol, gap) {
     colours,
     tol,
     gap,
+    ink,
   );
 }
 
 // The panel whose layout id is `id` (e.g. "Table!events"), or null.
 const panelOf = (page, id) => page.$(`[data-testid~="panel-mouseenter-container"][data-testid*="${id}"]`);
 
+// A seek as a user makes one: one step forward with the arrow key (the app seeks to the
+// next moment). Panels added after the app's first seek (the imported layout's) get
+// messages at a seek; the events table must show the events up to then.
+async function seekStep(page) {
+  await page.evaluate(() => document.activeElement?.blur?.());
+  await page.keyboard.press("ArrowRight");
+  await sleep(4000);
+}
+
 // A job's `glance` checks: the 3D panel's robot bodies and id labels as blobs, the mode
 // timeline's pixels per mode colour, and the text of the events table.
 async function glance(page, panel, checks) {
   const png = await panel.screenshot({ encoding: "base64" });
   const out = {
-    robots: await blobs(page, png, Object.values(config.colours), 30, 1),
-    labels: await blobs(page, png, [checks.label_rgb], 40, 2),
+    robots: await blobs(page, png, checks.body_colours, 30, 1),
+    labels: await blobs(page, png, [], 0, 3, { right_px: 70 }),
   };
   const timeline = await panelOf(page, checks.timeline);
   if (timeline) {
@@ -270,6 +288,7 @@ async function runJob(browser, app, job) {
       if (Object.values(report.colours).some((n) => n >= config.min_pixels)) break;
     }
     await sleep(1500);
+    if (job.glance) await seekStep(page);
     await page.screenshot({ path: job.shot });
     if (job.glance && panel) report.glance = await glance(page, panel, job.glance);
     await openSidebarTab(page, "problems-left");

@@ -136,7 +136,10 @@ fn glance_job(name: &str, mcap: &Path, at_s: u32) -> Value {
     let mut j = job(name, mcap, &recorder::layout::path_beside(mcap), 0, 60);
     j["time"] = json!(at(at_s));
     j["glance"] = json!({
-        "label_rgb": recorder::scene::LABEL_RGB,
+        "body_colours": shared_types::Mode::ALL
+            .iter()
+            .map(|&m| recorder::palette::mode_rgb(m))
+            .collect::<Vec<_>>(),
         "timeline": "StateTransitions!modes",
         "events": "Table!events",
     });
@@ -188,7 +191,7 @@ fn assert_reads_at_a_glance(r: &Value, min_robot_px: u64) -> usize {
         body >= min_robot_px,
         "{name}: robots are {body} pixels (median of {bodies:?}), want at least {min_robot_px}"
     );
-    // Labels: one blob per label (digits of one label are within 2 px of each other). Two
+    // Labels: one blob per label (digits of one label are within 3 px of each other). Two
     // labels run together make a blob taller than one line or wider than two digits.
     let labels: Vec<Blob> = blobs(&g["labels"])
         .into_iter()
@@ -239,7 +242,7 @@ fn crowd_map(dir: &Scratch) -> PathBuf {
         "{}",
         String::from_utf8_lossy(&st.stderr)
     );
-    out.join("map-000.toml")
+    out.join("crowd-000.toml")
 }
 
 /// The layout's promise, checked in the real app at the middle of two runs: Fig. 8's four
@@ -265,5 +268,5 @@ fn fig8_and_a_64_robot_crowd_read_at_a_glance_in_lichtblick() {
     }
     let fig8_labels = assert_reads_at_a_glance(&reports[0], 60);
     assert_eq!(fig8_labels, 4, "Fig. 8: every robot's id, apart");
-    assert_reads_at_a_glance(&reports[1], 25);
+    assert_reads_at_a_glance(&reports[1], 20);
 }

@@ -105,7 +105,8 @@ fn a_python_hello_is_the_rust_hello() {
             "python encode_hello",
         );
         let py = String::from_utf8_lossy(&out.stdout).trim().to_string();
-        let rust = shared_types::wire::encode_hello(&shared_types::wire::AgentHello::new(name, version));
+        let rust =
+            shared_types::wire::encode_hello(&shared_types::wire::AgentHello::new(name, version));
         let hex: String = rust.iter().map(|b| format!("{b:02x}")).collect();
         assert_eq!(py, hex, "{name:?}");
     }
