@@ -390,7 +390,7 @@ mod tests {
         f[1].mode = Mode::AvoidRobot as u32;
         f[1].sensing.position = Point2::new(10.0, 0.0);
         let m = markers(&info, &f, timestamp(0));
-        let c = m.entities[1].cylinders[0].color.clone().unwrap();
+        let c = m.entities[1].cylinders[0].color.unwrap();
         let [r, g, b] = palette::mode_rgb(Mode::AvoidRobot);
         assert_eq!([c.r, c.g, c.b], [r, g, b].map(|v| f64::from(v) / 255.0));
         let t = &m.entities[1].texts[0];

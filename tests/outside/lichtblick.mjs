@@ -102,8 +102,8 @@ async function countColours(page, png, colours, tol = 30) {
 // Connected blobs of pixels (within `gap` pixels of each other) whose colour is within `tol`
 // of one of `colours`, or, with `ink`, of the id labels' dark blue as thin anti-aliased text
 // draws it on white (grey with more blue: r = g, b above them; so neither the grey trails
-// and arrows nor the coloured bodies), left of `ink.right_px` (the panel's own toolbar is
-// there): their boxes and pixel counts.
+// and arrows nor the coloured bodies), below the panel's title bar (`ink.top_px`) and left
+// of its buttons (`ink.right_px`): their boxes and pixel counts.
 async function blobs(page, png, colours, tol, gap, ink = null) {
   return page.evaluate(
     async (png, colours, tol, gap, ink) => {
@@ -118,7 +118,8 @@ async function blobs(page, png, colours, tol, gap, ink = null) {
       for (let i = 0; i < w * h; i++) {
         const [r, gr, b] = [px[4 * i], px[4 * i + 1], px[4 * i + 2]];
         if (ink) {
-          hit[i] = i % w < w - ink.right_px && Math.abs(r - gr) <= 4 && b - r >= 6 && r <= 215 ? 1 : 0;
+          const inside = i % w < w - ink.right_px && i / w >= ink.top_px;
+          hit[i] = inside && Math.abs(r - gr) <= 4 && b - r >= 6 && r <= 215 ? 1 : 0;
         } else {
           hit[i] = colours.some(([cr, cg, cb]) => Math.abs(r - cr) <= tol && Math.abs(gr - cg) <= tol && Math.abs(b - cb) <= tol) ? 1 : 0;
         }
@@ -162,10 +163,18 @@ const panelOf = (page, id) => page.$(`[data-testid~="panel-mouseenter-container"
 // A seek as a user makes one: one step forward with the arrow key (the app seeks to the
 // next moment). Panels added after the app's first seek (the imported layout's) get
 // messages at a seek; the events table must show the events up to then.
-async function seekStep(page) {
-  await page.evaluate(() => document.activeElement?.blur?.());
-  await page.keyboard.press("ArrowRight");
-  await sleep(4000);
+// A key press the app may miss while busy (a crowd's recording still loading): up to three
+// tries, until the events table has rows.
+async function seekStep(page, eventsId) {
+  for (let k = 0; k < 3; k++) {
+    await page.evaluate(() => document.activeElement?.blur?.());
+    await page.keyboard.press("ArrowRight");
+    await sleep(4000);
+    const table = await panelOf(page, eventsId);
+    const text = table ? await table.evaluate((e) => e.innerText) : "";
+    if (!/Waiting for next message/.test(text)) return;
+    note("the events table is still waiting; seeking one more step");
+  }
 }
 
 // A job's `glance` checks: the 3D panel's robot bodies and id labels as blobs, the mode
@@ -174,7 +183,7 @@ async function glance(page, panel, checks) {
   const png = await panel.screenshot({ encoding: "base64" });
   const out = {
     robots: await blobs(page, png, checks.body_colours, 30, 1),
-    labels: await blobs(page, png, [], 0, 3, { right_px: 70 }),
+    labels: await blobs(page, png, [], 0, 3, { right_px: 70, top_px: 32 }),
   };
   const timeline = await panelOf(page, checks.timeline);
   if (timeline) {
@@ -288,7 +297,7 @@ async function runJob(browser, app, job) {
       if (Object.values(report.colours).some((n) => n >= config.min_pixels)) break;
     }
     await sleep(1500);
-    if (job.glance) await seekStep(page);
+    if (job.glance) await seekStep(page, job.glance.events);
     await page.screenshot({ path: job.shot });
     if (job.glance && panel) report.glance = await glance(page, panel, job.glance);
     await openSidebarTab(page, "problems-left");

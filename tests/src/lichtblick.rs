@@ -135,13 +135,14 @@ pub fn app_or_skip(what: &str) -> Option<App> {
 
 /// Mode colours as the 3D panel draws robot bodies, 0-255: the modes whose colour nothing
 /// else in the scene comes near (avoid-obstacle-robot's purple is close to the rendezvous
-/// marker's, follow-wall-avoid-robot's brown to the arrows' shading).
+/// marker's).
 pub fn mode_colours() -> Value {
     let modes = [
         Mode::GoToGoal,
         Mode::AvoidObstacle,
         Mode::AvoidRobot,
         Mode::FollowWall,
+        Mode::FollowWallAvoidRobot,
     ];
     let map: serde_json::Map<String, Value> = modes
         .iter()

@@ -192,7 +192,8 @@ fn assert_reads_at_a_glance(r: &Value, min_robot_px: u64) -> usize {
         "{name}: robots are {body} pixels (median of {bodies:?}), want at least {min_robot_px}"
     );
     // Labels: one blob per label (digits of one label are within 3 px of each other). Two
-    // labels run together make a blob taller than one line or wider than two digits.
+    // labels run together make a blob two lines high or wider than two labels of two
+    // digits would be apart (a label over a body can pick up a pixel or two of its edge).
     let labels: Vec<Blob> = blobs(&g["labels"])
         .into_iter()
         .filter(|b| b.n >= 4)
@@ -200,7 +201,7 @@ fn assert_reads_at_a_glance(r: &Value, min_robot_px: u64) -> usize {
     let line = median(labels.iter().map(|b| b.h).collect());
     for b in &labels {
         assert!(
-            b.h * 2 <= line * 3 && b.w <= 2 * line,
+            b.h < 2 * line && 2 * b.w <= 5 * line,
             "{name}: labels overlap: a label blob of {b:?} where one line is {line} px high"
         );
     }

@@ -200,7 +200,7 @@ fn a_recorded_comparison_run_reads_back_whole() {
             );
         }
     }
-    assert_eq!(json_schemas, 2);
+    assert_eq!(json_schemas, 3, "/robots/state, /metrics, /events/recent");
 
     // Outside readers.
     let readers = outside_readers();
@@ -439,7 +439,12 @@ fn the_shipped_foxglove_layout_is_top_down_on_the_world_frame() {
         configs.keys().any(|k| k.starts_with("StateTransitions")),
         "mode transitions"
     );
-    assert!(configs.keys().any(|k| k.starts_with("RosOut")), "the log");
+    let events = configs
+        .iter()
+        .find(|(k, _)| k.starts_with("Table"))
+        .expect("the events table")
+        .1;
+    assert_eq!(events["topicPath"], "/events/recent.events");
 }
 
 #[test]
