@@ -79,8 +79,8 @@ def default_name(controller: Controller) -> str:
 
 
 def default_version() -> str:
-    """``rendezvous_agent 0.1.0 (Python 3.11.2)``."""
-    return f"rendezvous_agent {c.PACKAGE_VERSION} (Python {platform.python_version()})"
+    """``rendezvous_agent 0.1.0 py3.11.2``: within the hello's 32 bytes."""
+    return f"rendezvous_agent {c.PACKAGE_VERSION} py{platform.python_version()}"
 
 
 def _join(

@@ -331,7 +331,7 @@ fn python_run(runs: &Runs, scenario: &str, run_id: &str, agent: &str, args: &[&s
 }
 
 /// The summary says robots `robots` ran the Python script of `agent` (`<script>:<function>`,
-/// version `rendezvous_agent ... (Python ...)`), as the agents said when they joined.
+/// version `rendezvous_agent 0.1.0 py3.x.y`), as the agents said when they joined.
 fn assert_python_named_itself(summary: &Value, agent: &str, robots: std::ops::Range<u64>) {
     let script = Path::new(agent.split_whitespace().last().unwrap())
         .file_name()
@@ -345,7 +345,7 @@ fn assert_python_named_itself(summary: &Value, agent: &str, robots: std::ops::Ra
             g["version"]
                 .as_str()
                 .unwrap()
-                .starts_with("rendezvous_agent 0.1.0 (Python 3")
+                .starts_with("rendezvous_agent 0.1.0 py3.")
         })
         .unwrap_or_else(|| panic!("no Python agent named itself: {groups:?}"));
     let name = py["controller"].as_str().unwrap();
