@@ -2,6 +2,8 @@
 //! so seeking (which backfills only the latest message per topic) always shows everything.
 
 use crate::info::{ObstacleInfo, WorldInfo};
+use crate::labels::{self, Label, Labels};
+use crate::palette;
 use crate::triangulate::triangulate;
 use foxglove::messages::{
     ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
@@ -25,17 +27,33 @@ fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
     Color { r, g, b, a }
 }
 
-/// Body colour per behaviour mode (the legend is in README).
+/// Body colour per behaviour mode: the mode timeline's colour of it (see [`palette`]; the
+/// legend is in README).
 pub fn mode_color(mode: Mode) -> Color {
-    match mode {
-        Mode::GoToGoal => rgba(0.20, 0.70, 0.30, 1.0),
-        Mode::AvoidObstacle => rgba(0.95, 0.55, 0.10, 1.0),
-        Mode::AvoidRobot => rgba(0.20, 0.45, 0.90, 1.0),
-        Mode::AvoidObstacleRobot => rgba(0.60, 0.30, 0.80, 1.0),
-        Mode::FollowWall => rgba(0.95, 0.85, 0.10, 1.0),
-        Mode::FollowWallAvoidRobot => rgba(0.75, 0.50, 0.20, 1.0),
-        Mode::Missed => rgba(0.50, 0.50, 0.50, 1.0),
-        Mode::BarrierStop => rgba(0.85, 0.15, 0.15, 1.0),
+    let [r, g, b] = palette::mode_rgb(mode);
+    rgba(
+        f64::from(r) / 255.0,
+        f64::from(g) / 255.0,
+        f64::from(b) / 255.0,
+        1.0,
+    )
+}
+
+/// A robot's id label (see [`labels`]): billboard text of a fixed pixel height.
+fn id_label(l: &Label) -> TextPrimitive {
+    let [r, g, b] = labels::LABEL_RGB;
+    TextPrimitive {
+        pose: Some(pose(l.at.x, l.at.y, 0.4, 0.0)),
+        billboard: true,
+        font_size: l.px,
+        scale_invariant: true,
+        color: Some(rgba(
+            f64::from(r) / 255.0,
+            f64::from(g) / 255.0,
+            f64::from(b) / 255.0,
+            1.0,
+        )),
+        text: format!("{}", l.robot),
     }
 }
 
@@ -189,7 +207,8 @@ fn rendezvous(info: &WorldInfo, ts: Timestamp) -> SceneEntity {
         ..Default::default()
     });
     r.texts.push(TextPrimitive {
-        pose: Some(pose(c.x, c.y + 1.0, 0.5, 0.0)),
+        // Below the reach ring, where no robot waits and no id label melts into it.
+        pose: Some(pose(c.x, c.y - info.reach_radius - 1.5, 0.5, 0.0)),
         billboard: true,
         font_size: 14.0,
         scale_invariant: true,
@@ -238,8 +257,13 @@ fn arrow(from: Point2, v: Point2, color: Color, z: f64) -> Option<ArrowPrimitive
 }
 
 /// `/robots/markers`: bodies coloured by mode, applied-velocity and commanded-velocity arrows,
-/// id labels.
+/// id labels (`labels.rs`).
 pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
+    let [[x0, y0], [x1, y1]] = info.bounds;
+    let policy = Labels::new(robots.len(), info.radius, (x1 - x0).max(y1 - y0));
+    let mode_of = |r: &RobotFrame| Mode::from_u32(r.mode).unwrap_or(Mode::Missed);
+    let placed = policy.place(robots.iter().map(|r| (r.sensing.position, mode_of(r))));
+    let mut next = placed.iter().peekable();
     let entities = robots
         .iter()
         .enumerate()
@@ -267,14 +291,9 @@ pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneU
                 .extend(arrow(x, r.velocity, rgba(0.1, 0.1, 0.1, 1.0), 0.25));
             e.arrows
                 .extend(arrow(x, r.command, rgba(0.9, 0.2, 0.2, 0.8), 0.3));
-            e.texts.push(TextPrimitive {
-                pose: Some(pose(x.x, x.y + 0.9, 0.4, 0.0)),
-                billboard: true,
-                font_size: 12.0,
-                scale_invariant: true,
-                color: Some(rgba(0.0, 0.0, 0.0, 1.0)),
-                text: format!("{i}"),
-            });
+            if let Some(l) = next.next_if(|l| l.robot == i) {
+                e.texts.push(id_label(l));
+            }
             e
         })
         .collect();
@@ -340,4 +359,43 @@ pub fn trails(trails: &[VecDeque<Point2>], ts: Timestamp) -> SceneUpdate {
         })
         .collect();
     replace_all(ts, entities)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bodies_have_their_modes_timeline_colour_and_labels_their_pixel_size() {
+        let info = WorldInfo {
+            scenario: "t".into(),
+            description: None,
+            scenario_file: None,
+            scenario_text: None,
+            bounds: [[0.0, 0.0], [100.0, 100.0]],
+            dt: 0.01,
+            seed: 1,
+            robots: 2,
+            radius: 0.5,
+            safe_distance: 2.0,
+            sensing_range: 4.0,
+            rendezvous: [50.0, 50.0],
+            reach_radius: 5.0,
+            controller: "modified-nsb".into(),
+            circulation: "paper".into(),
+            obstacles: vec![],
+            settings: Default::default(),
+        };
+        let mut f = [RobotFrame::default(); 2];
+        f[1].mode = Mode::AvoidRobot as u32;
+        f[1].sensing.position = Point2::new(10.0, 0.0);
+        let m = markers(&info, &f, timestamp(0));
+        let c = m.entities[1].cylinders[0].color.unwrap();
+        let [r, g, b] = palette::mode_rgb(Mode::AvoidRobot);
+        assert_eq!([c.r, c.g, c.b], [r, g, b].map(|v| f64::from(v) / 255.0));
+        let t = &m.entities[1].texts[0];
+        assert_eq!(t.text, "1");
+        assert!(t.scale_invariant);
+        assert_eq!(t.font_size, labels::SMALL_PX);
+    }
 }

@@ -7,6 +7,7 @@ pub mod observe;
 mod outcome_observers;
 mod pacing;
 pub mod plan;
+pub mod reported;
 pub mod summary;
 
 use crate::record::{FrameSink, InProcessRecording, ProcessRecording, Tee, world_info};
@@ -158,6 +159,8 @@ fn run_in_server(
     let mut summary = run_with_link(plan, link.as_mut(), sink, progress)?;
     summary.teardown = link.shut_down();
     if let Some(r) = rec.as_mut() {
+        r.note_agents(&reported::in_process_hellos(plan))
+            .map_err(RunError::Record)?;
         summary.recorder = r.finish().map_err(RunError::Record)?;
     }
     Ok(end_live(plan, live, summary))
@@ -189,6 +192,8 @@ fn run_with_agent_processes(
         live: live.as_ref(),
     };
     let mut summary = run_with_link(plan, link.as_mut(), Some(&mut tee), progress)?;
+    let hellos = reported::process_hellos(run, plan.scenario.robot_count());
+    summary.reported = reported::Reported::from_hellos(&hellos);
     summary.teardown = link.shut_down();
     drop(link);
     summary.recorder = rec.finish(Duration::from_secs(30));
