@@ -23,18 +23,19 @@ const PARALLEL: f64 = 1e-12;
 
 /// The minimiser, or `None` when no velocity satisfies every constraint.
 pub fn solve(u0: V2, barriers: &Barriers, max_speed: f64) -> Option<V2> {
-    let rows: [Option<&Barrier>; super::MAX_BARRIERS] = {
-        let mut r = [None; super::MAX_BARRIERS];
-        for (slot, b) in r.iter_mut().zip(barriers.iter()) {
-            *slot = Some(b);
-        }
-        r
-    };
-    let rows: Vec<&Barrier> = rows.into_iter().flatten().collect();
+    // The barriers in order, on the stack: every slot up to `m` is `Some`.
+    let mut list: [Option<Barrier>; super::MAX_BARRIERS] = [None; super::MAX_BARRIERS];
+    let mut m = 0;
+    for (slot, b) in list.iter_mut().zip(barriers.iter()) {
+        *slot = Some(*b);
+        m += 1;
+    }
+    let rows = &list[..m];
     let feasible = |u: V2| {
         u.norm() <= max_speed * (1.0 + TOLERANCE)
             && rows
                 .iter()
+                .flatten()
                 .all(|b| b.a.dot(&u) - b.b <= TOLERANCE * (1.0 + b.b.abs()))
     };
     let mut best: Option<(f64, V2)> = None;
@@ -50,7 +51,7 @@ pub fn solve(u0: V2, barriers: &Barriers, max_speed: f64) -> Option<V2> {
     if u0.norm() > 0.0 {
         consider(u0 * (max_speed / u0.norm()));
     }
-    for (k, bk) in rows.iter().enumerate() {
+    for (k, bk) in rows.iter().flatten().enumerate() {
         let n2 = bk.a.norm_squared();
         if n2 == 0.0 {
             continue;
@@ -59,7 +60,7 @@ pub fn solve(u0: V2, barriers: &Barriers, max_speed: f64) -> Option<V2> {
         for u in line_circle(bk, max_speed) {
             consider(u);
         }
-        for bl in &rows[k + 1..] {
+        for bl in rows[k + 1..].iter().flatten() {
             if let Some(u) = crossing(bk, bl) {
                 consider(u);
             }

@@ -74,6 +74,7 @@ pub(super) fn resolve(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunPlan, 
         stop: Some(stop),
         stop_when: args.stop_when,
         workers,
+        stage_timings: true,
     })
 }
 

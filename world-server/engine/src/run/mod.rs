@@ -12,6 +12,7 @@ pub mod summary;
 use crate::record::{FrameSink, InProcessRecording, ProcessRecording, Tee, world_info};
 use crate::sim::classify::Outcome;
 use crate::sim::digest::Digest;
+use crate::sim::stages::{Stage, StageTimes};
 use crate::sim::{Simulation, StepError};
 use crate::transport::run_dir::RunDir;
 use crate::transport::{AgentLink, InProcess, LinkError, ProcessAgents, ProcessOptions};
@@ -275,6 +276,7 @@ pub fn run_with_link<'a>(
     let mut sim = Simulation::new(scenario, realtime).with_workers(plan.workers.clone());
     let mut observers = observers(plan, sink, progress);
     let mut pacer = Pacer::new(realtime, scenario.dt, ticks);
+    let mut stages = StageTimes::new(plan.stage_timings);
     let stopped = || {
         plan.stop
             .as_ref()
@@ -288,10 +290,13 @@ pub fn run_with_link<'a>(
             break sim.tick() != ticks && !early;
         }
         let wall = pacer.wall();
-        observers.observe(&sim.step(link)?, &wall)?;
+        stages.begin_tick();
+        observers.observe_timed(&sim.step_timed(link, &mut stages)?, &wall, &mut stages)?;
+        stages.end_tick();
         pacer.end_tick(sim.tick());
     };
     let mut summary = summary::base(&sim, plan, interrupted);
+    summary.stage_us = stages.report();
     pacer.summarise(&mut summary);
     observers.summarise(&mut summary);
     let reached = &sim.metrics().reached_flags;
@@ -317,7 +322,7 @@ fn observers<'a>(
         o.add(Staleness::new(n, scenario.ticks()));
     }
     if let Some(sink) = sink {
-        o.add(FrameRecorder::new(sink, n));
+        o.add_in(FrameRecorder::new(sink, n), Stage::Record);
     }
     o.add(ProgressObserver(progress));
     o

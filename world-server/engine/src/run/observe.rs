@@ -10,6 +10,7 @@ use super::RunError;
 use super::summary::{RunSummary, StalenessSummary, latency};
 use crate::sim::TickView;
 use crate::sim::digest::Digest;
+use crate::sim::stages::{Stage, StageTimes};
 use crate::transport::LinkEventKind;
 
 /// Wall-clock facts of the run so far, which the simulation itself does not know.
@@ -30,26 +31,46 @@ pub trait Observer {
     }
 }
 
-/// The run's observers, called in registration order.
+/// The run's observers, called in registration order, each with the stage its time is
+/// counted in (`stage_us`).
 #[derive(Default)]
-pub struct Observers<'a>(Vec<Box<dyn Observer + 'a>>);
+pub struct Observers<'a>(Vec<(Box<dyn Observer + 'a>, Stage)>);
 
 impl<'a> Observers<'a> {
     pub fn add(&mut self, o: impl Observer + 'a) {
-        self.0.push(Box::new(o));
+        self.add_in(o, Stage::Observe);
+    }
+
+    /// An observer whose time is counted in `stage` (the recording's in `record`).
+    pub fn add_in(&mut self, o: impl Observer + 'a, stage: Stage) {
+        self.0.push((Box::new(o), stage));
     }
 
     pub fn observe(&mut self, view: &TickView<'_>, wall: &WallClock) -> Result<(), RunError> {
-        self.0.iter_mut().try_for_each(|o| o.observe(view, wall))
+        self.observe_timed(view, wall, &mut StageTimes::off())
+    }
+
+    /// [`observe`](Self::observe), each observer's time a lap of its stage.
+    pub fn observe_timed(
+        &mut self,
+        view: &TickView<'_>,
+        wall: &WallClock,
+        times: &mut StageTimes,
+    ) -> Result<(), RunError> {
+        self.0.iter_mut().try_for_each(|(o, stage)| {
+            let r = o.observe(view, wall);
+            times.lap(*stage);
+            r
+        })
     }
 
     pub fn summarise(&self, summary: &mut RunSummary) {
-        self.0.iter().for_each(|o| o.summarise(summary));
+        self.0.iter().for_each(|(o, _)| o.summarise(summary));
     }
 
     /// Some observer asks to end the run now.
     pub fn wants_stop(&self) -> bool {
-        self.0.iter().any(|o| o.wants_stop())
+        self.0.iter().any(|(o, _)| o.wants_stop())
     }
 }
 

@@ -94,7 +94,7 @@ pub struct ContactObserver {
 impl ContactObserver {
     pub fn new(scenario: &Scenario) -> Self {
         Self {
-            tally: ContactTally::default(),
+            tally: ContactTally::new(scenario.robot_count()),
             radius: scenario.robot.radius,
         }
     }

@@ -123,6 +123,9 @@ pub struct RunPlan {
     /// The threads sensing, the in-process agents and integration are spread over
     /// (`--threads`; the trajectory does not depend on it).
     pub workers: Workers,
+    /// Measure each stage of every tick (the summary's `stage_us`); on by default, off only
+    /// for the bench's measurement of what the timings cost.
+    pub stage_timings: bool,
 }
 
 impl RunPlan {
@@ -139,6 +142,7 @@ impl RunPlan {
             stop: None,
             stop_when: StopWhen::Never,
             workers: Workers::serial(),
+            stage_timings: true,
         }
     }
 

@@ -218,6 +218,9 @@ pub struct RunSummary {
     /// Threads the in-process work (sensing, in-process agents, integration) was spread
     /// over (`--threads`); 1 when it all ran on the tick loop's thread.
     pub threads: usize,
+    /// Wall time per tick of each stage, microseconds (`null` when the plan turned the
+    /// timings off): where the ticks' time went (`crate::sim::stages`).
+    pub stage_us: Option<crate::sim::stages::StageReport>,
 }
 
 impl RunSummary {
@@ -306,6 +309,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         outcome: Outcome::Slow,
         stop_when: plan.stop_when,
         threads: plan.workers.threads(),
+        stage_us: None,
     }
 }
 

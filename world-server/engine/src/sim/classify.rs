@@ -9,7 +9,7 @@
 
 use super::settling::SettlingReport;
 use serde::Serialize;
-use std::collections::BTreeSet;
+use std::collections::HashSet;
 
 /// Net progress (units of distance to goal over the tail) below which a robot made none.
 /// A quarter of a robot radius of the paper's setting: well above numeric jitter, well
@@ -110,24 +110,46 @@ impl ContactReport {
 }
 
 /// Counts contact ticks and distinct pairs from each tick's contacts (events come from
-/// [`super::metrics`], which counts them as it always has).
+/// [`super::metrics`], which counts them as it always has). Sized for its swarm at the start
+/// ([`new`](Self::new)), so that a tick allocates nothing unless more than 8 distinct pairs
+/// per robot ever touched.
 #[derive(Debug, Default)]
 pub struct ContactTally {
-    pairs: BTreeSet<(u32, u32)>,
-    robots: BTreeSet<usize>,
+    pairs: HashSet<(u32, u32)>,
+    /// Per robot: it touched an obstacle at some tick.
+    touched: Vec<bool>,
+    robots_touching: u64,
     robot_robot_ticks: u64,
     robot_obstacle_ticks: u64,
 }
 
+/// Distinct pairs reserved per robot: a disc touches at most 6 equal discs at once.
+const PAIRS_PER_ROBOT: usize = 8;
+
 impl ContactTally {
+    /// A tally for `n` robots.
+    pub fn new(n: usize) -> Self {
+        let all_pairs = n.saturating_mul(n.saturating_sub(1)) / 2;
+        Self {
+            pairs: HashSet::with_capacity(all_pairs.min(PAIRS_PER_ROBOT * n)),
+            touched: vec![false; n],
+            ..Self::default()
+        }
+    }
+
     /// One tick: the robot pairs in touch and each robot's distance to the nearest obstacle.
     pub fn observe(&mut self, contacts: &[(u32, u32)], obstacle_distance: &[f64], radius: f64) {
         self.robot_robot_ticks += contacts.len() as u64;
         self.pairs.extend(contacts.iter().copied());
+        if self.touched.len() < obstacle_distance.len() {
+            self.touched.resize(obstacle_distance.len(), false);
+        }
         for (i, &d) in obstacle_distance.iter().enumerate() {
             if d < radius {
                 self.robot_obstacle_ticks += 1;
-                self.robots.insert(i);
+                if !std::mem::replace(&mut self.touched[i], true) {
+                    self.robots_touching += 1;
+                }
             }
         }
     }
@@ -139,7 +161,7 @@ impl ContactTally {
             robot_robot_ticks: self.robot_robot_ticks,
             robot_obstacle_ticks: self.robot_obstacle_ticks,
             robot_robot_pairs: self.pairs.len() as u64,
-            robots_touching_obstacles: self.robots.len() as u64,
+            robots_touching_obstacles: self.robots_touching,
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The deterministic simulation: ground truth, sensing, faults, the world step and what is
 //! measured, tied together by the tick pipeline. Nothing here reads the wall clock for the
-//! physics.
+//! physics (`stages.rs` reads it only to say how long each stage took).
 
 pub(crate) mod channel;
 pub mod classify;
@@ -13,6 +13,7 @@ pub mod pipeline;
 pub(crate) mod realtime;
 pub mod sensing;
 pub mod settling;
+pub mod stages;
 pub mod tick;
 pub mod world;
 

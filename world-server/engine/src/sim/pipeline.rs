@@ -16,6 +16,7 @@ use super::faults::Injector;
 use super::metrics::Metrics;
 use super::realtime::RealtimeClock;
 use super::sensing::{Frame, Sensor};
+use super::stages::{Stage, StageTimes};
 use super::tick::{RobotStep, TickView};
 use super::world::{Applied, WorldState, validate_command};
 use crate::geometry::ObstacleMap;
@@ -117,10 +118,26 @@ impl<'s> Simulation<'s> {
 
     /// One tick through every stage.
     pub fn step(&mut self, link: &mut dyn AgentLink) -> Result<TickView<'_>, StepError> {
+        self.step_timed(link, &mut StageTimes::off())
+    }
+
+    /// [`step`](Self::step), each stage's end a [`StageTimes::lap`] (the caller begins and
+    /// ends the tick: its observers belong to it too). The stages do not depend on it.
+    pub fn step_timed(
+        &mut self,
+        link: &mut dyn AgentLink,
+        times: &mut StageTimes,
+    ) -> Result<TickView<'_>, StepError> {
         self.sense();
+        times.lap(Stage::Sense);
+        self.deliver();
+        times.lap(Stage::Deliver);
         self.exchange(link)?;
+        times.lap(Stage::Exchange);
         self.apply();
+        times.lap(Stage::Apply);
         self.integrate();
+        times.lap(Stage::Integrate);
         Ok(self.view(false))
     }
 
@@ -146,15 +163,23 @@ impl<'s> Simulation<'s> {
         }
     }
 
-    /// Deliver and exchange: fault-injected sensing out, commands back.
-    fn exchange(&mut self, link: &mut dyn AgentLink) -> Result<(), StepError> {
+    /// Deliver: what each robot receives, fault-injected (into `delivered`), and the
+    /// realtime clock told the tick is sent.
+    fn deliver(&mut self) {
         let tick = self.world.tick;
         if let Some(clock) = self.realtime.as_mut() {
             clock.sent(tick);
         }
-        let to_agents = if self.faults.active() {
+        if self.faults.active() {
             self.faults
                 .sensing(tick, &self.sensing, &mut self.delivered);
+        }
+    }
+
+    /// Exchange: the delivered sensing out, commands back.
+    fn exchange(&mut self, link: &mut dyn AgentLink) -> Result<(), StepError> {
+        let tick = self.world.tick;
+        let to_agents = if self.faults.active() {
             &self.delivered
         } else {
             &self.sensing

@@ -146,8 +146,12 @@ pub struct Settling {
     calm_ticks: usize,
     t_last: f64,
     final_spread: f64,
-    /// Every `stride` ticks: (t, per robot distance to goal, per robot path so far).
-    samples: Vec<(f64, Vec<f32>, Vec<f64>)>,
+    /// Every `stride` ticks: its sim time, and (flat, `n` per sample) each robot's distance
+    /// to the goal and path so far. Reserved at the start for every sample the planned run
+    /// takes, so that a tick never allocates.
+    sample_t: Vec<f64>,
+    sample_d: Vec<f32>,
+    sample_path: Vec<f64>,
     stride: u64,
     path: Vec<f64>,
     last_x: Vec<Point2>,
@@ -170,11 +174,18 @@ impl Settling {
             calm_ticks: 0,
             t_last: 0.0,
             final_spread: 0.0,
-            samples: Vec::new(),
+            sample_t: Vec::new(),
+            sample_d: Vec::new(),
+            sample_path: Vec::new(),
             stride: params.planned_ticks.div_ceil(TAIL_SAMPLES).max(1),
             path: vec![0.0; n],
             last_x: positions.to_vec(),
         };
+        // The first sample, one per `stride` planned ticks, and one spare.
+        let planned = (params.planned_ticks / s.stride + 2) as usize;
+        s.sample_t.reserve_exact(planned);
+        s.sample_d.reserve_exact(planned * n);
+        s.sample_path.reserve_exact(planned * n);
         s.sample(0.0, positions);
         s
     }
@@ -224,11 +235,11 @@ impl Settling {
     }
 
     fn sample(&mut self, t: f64, positions: &[Point2]) {
-        let d = positions
-            .iter()
-            .map(|x| x.distance(self.params.rendezvous) as f32)
-            .collect();
-        self.samples.push((t, d, self.path.clone()));
+        let goal = self.params.rendezvous;
+        self.sample_t.push(t);
+        self.sample_d
+            .extend(positions.iter().map(|x| x.distance(goal) as f32));
+        self.sample_path.extend_from_slice(&self.path);
     }
 
     /// At rest for a whole window now: `--stop-when settled` stops here.
@@ -239,13 +250,14 @@ impl Settling {
     pub fn finish(&self, positions: &[Point2]) -> SettlingReport {
         let n = positions.len();
         let tail_start = self.t_last * (1.0 - TAIL_SHARE);
-        let base = self
-            .samples
+        let k = self
+            .sample_t
             .iter()
-            .rev()
-            .find(|s| s.0 <= tail_start)
-            .unwrap_or(&self.samples[0]);
-        let tail_time = (self.t_last - base.0).max(self.params.dt);
+            .rposition(|&t| t <= tail_start)
+            .unwrap_or(0);
+        let base_d = &self.sample_d[k * n..(k + 1) * n];
+        let base_path = &self.sample_path[k * n..(k + 1) * n];
+        let tail_time = (self.t_last - self.sample_t[k]).max(self.params.dt);
         let chatter_ticks = self.ticks.saturating_sub(1).max(1) as f64;
         let per_robot = (0..n)
             .map(|i| {
@@ -258,8 +270,8 @@ impl Settling {
                     mean_speed_window: window / self.ring_len.max(1) as f64,
                     control_effort: self.effort[i],
                     chatter: self.chatter_sum[i] / chatter_ticks,
-                    tail_progress: base.1[i] as f64 - d_end,
-                    tail_mean_speed: (self.path[i] - base.2[i]) / tail_time,
+                    tail_progress: base_d[i] as f64 - d_end,
+                    tail_mean_speed: (self.path[i] - base_path[i]) / tail_time,
                 }
             })
             .collect();

@@ -8,11 +8,15 @@
 //! - start-up per N: spawn to all joined, teardown, a whole 0.1-s run, and the floor's own
 //!   start and teardown;
 //! - realtime at 100 Hz: share of overrun ticks, command staleness;
-//! - in-process throughput at large N;
+//! - in-process throughput at large N, with where each stage's time goes ([`stages`]);
+//! - the in-process goals of issue 24 as ratios ([`goals`]);
 //! - the recorder's sustained frame rate.
 
 pub mod floor;
 pub mod floor_agent;
+pub mod goals;
+pub mod rvo2;
+pub mod stages;
 pub mod veth;
 pub mod zenoh;
 
@@ -21,6 +25,7 @@ use rendezvous_engine::run::summary::{Latency, latency};
 use rendezvous_engine::run::{Agents, RecordRequest, RunPlan, Silent, Timing, run};
 use rendezvous_engine::scenario::raw::{RawObstacle, RawRobots, RawWorld};
 use rendezvous_engine::scenario::{self, Overrides, RawScenario, Scenario};
+use rendezvous_engine::sim::stages::StageReport;
 use rendezvous_engine::transport::run_dir::RunDir;
 use rendezvous_engine::transport::{AgentLink, ProcessAgents, ProcessOptions, process_agent_limit};
 use serde::Serialize;
@@ -53,6 +58,8 @@ pub struct BenchSpec {
     pub realtime_record: bool,
     /// Measure Zenoh across a veth pair too (needs root and `ip netns`).
     pub veth: bool,
+    /// The sizes of the goal rows.
+    pub goals: goals::GoalSpec,
 }
 
 impl BenchSpec {
@@ -72,6 +79,7 @@ impl BenchSpec {
             realtime_rt_priority: None,
             realtime_record: false,
             veth: true,
+            goals: goals::GoalSpec::full(),
         }
     }
 
@@ -92,6 +100,7 @@ impl BenchSpec {
             realtime_rt_priority: None,
             realtime_record: false,
             veth: true,
+            goals: goals::GoalSpec::quick(),
         }
     }
 }
@@ -112,6 +121,8 @@ pub struct LockstepRow {
     /// transport / floor, p50 and p99: what the project's transport adds by itself.
     pub transport_ratio_p50: f64,
     pub transport_ratio_p99: f64,
+    /// Where the lockstep run's ticks went, stage by stage.
+    pub stage_us: Option<StageReport>,
 }
 
 /// Start-up and teardown at one N, seconds.
@@ -148,6 +159,8 @@ pub struct ThroughputRow {
     pub robots: usize,
     pub ticks: u64,
     pub ticks_per_s: f64,
+    /// Where the run's ticks went, stage by stage (one thread).
+    pub stage_us: Option<StageReport>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -174,6 +187,10 @@ pub struct BenchReport {
     pub zenoh: Vec<zenoh::ZenohRow>,
     /// Why the veth column is empty, when it is (no root, no `ip netns`, `--no-veth`).
     pub zenoh_veth_note: Option<String>,
+    /// Issue 24's in-process goals, each as a ratio measured in this invocation.
+    pub goals: Vec<goals::GoalRow>,
+    /// `orca` against RVO2's `do_step` in this invocation (RVO2 a stated skip without `pyrvo`).
+    pub orca_vs_rvo2: rvo2::OrcaRow,
 }
 
 /// A swarm of `n` robots spread over a world sized for them, one obstacle in the middle.
@@ -410,7 +427,8 @@ fn at_scale(
     say(format!("{n} agent processes: transport with echo agents"));
     let t = transport(spec, n, spec.lockstep_ticks)?;
     say(format!("{n} agent processes: lockstep run"));
-    let p = project(spec, n, spec.lockstep_ticks as f64 * 0.01, Timing::Lockstep)?.tick_latency_us;
+    let lockstep = project(spec, n, spec.lockstep_ticks as f64 * 0.01, Timing::Lockstep)?;
+    let (p, stage_us) = (lockstep.tick_latency_us, lockstep.stage_us);
     say(format!("{n} agent processes: a whole 0.1-s run"));
     let started = Instant::now();
     project(spec, n, 0.1, Timing::Lockstep)?;
@@ -422,6 +440,7 @@ fn at_scale(
         ratio_p99: ratio(p.p99, f.round_us.p99),
         transport_ratio_p50: ratio(t.tick_us.p50, f.round_us.p50),
         transport_ratio_p99: ratio(t.tick_us.p99, f.round_us.p99),
+        stage_us,
         project_us: p,
         transport_us: t.tick_us,
         floor_us: f.round_us,
@@ -515,8 +534,13 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
             robots: n,
             ticks: s.ticks,
             ticks_per_s: s.ticks as f64 / s.wall_time_s.max(1e-9),
+            stage_us: s.stage_us,
         });
     }
+    let goals = goals::rows(&spec.goals, &say)?;
+    let (n, ticks) = (spec.goals.mid_robots, spec.goals.mid_ticks);
+    say(format!("orca against RVO2's do_step, {n} robots"));
+    let orca_vs_rvo2 = rvo2::row(n, ticks, spec.goals.quick, &spec.recorder_dir)?;
     say(format!("recorder, {} robots", spec.recorder_robots));
     let recorder = Some(recorder_rate(spec)?);
     Ok(BenchReport {
@@ -530,6 +554,8 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         recorder,
         zenoh: zenoh.rows,
         zenoh_veth_note: zenoh.veth_note,
+        goals,
+        orca_vs_rvo2,
     })
 }
 
@@ -652,6 +678,9 @@ pub fn table(r: &BenchReport) -> String {
         };
         let _ = writeln!(s, "| {} robots | {:.0}{} |", t.robots, t.ticks_per_s, goal);
     }
+    s.push_str(&stages::table(r));
+    s.push_str(&goals::table(&r.goals));
+    s.push_str(&rvo2::table(&r.orca_vs_rvo2));
     if let Some(rc) = &r.recorder {
         let _ = writeln!(
             s,
