@@ -30,6 +30,9 @@ fn a_quick_bench_reports_every_measurement() {
         "| in-process |",
         "| recorder |",
         "| lockstep, agents over zenoh |",
+        "| stages, us p50 / p99 (share of time) |",
+        "| goal (in-process) |",
+        "| orca vs RVO2 do_step |",
     ] {
         assert!(table.contains(head), "{head} missing:\n{table}");
     }
@@ -80,6 +83,53 @@ fn a_quick_bench_reports_every_measurement() {
     assert!(zenoh["ratio_p50"].as_f64().unwrap() > 0.0, "{zenoh}");
     assert!(zenoh["veth_us"].is_null(), "{zenoh}");
     assert!(r["zenoh_veth_note"].as_str().unwrap().contains("--no-veth"));
+    // Where each lockstep and in-process run's ticks went, stage by stage.
+    for l in lockstep.iter().chain(r["inprocess"].as_array().unwrap()) {
+        let st = &l["stage_us"];
+        assert_eq!(st["ticks"], 50, "{st}");
+        for stage in [
+            "sense",
+            "deliver",
+            "exchange",
+            "apply",
+            "integrate",
+            "observe",
+        ] {
+            assert!(st[stage]["p50"].as_f64().unwrap() >= 0.0, "{stage}: {st}");
+            let (p99, max) = (st[stage]["p99"].as_f64(), st[stage]["max"].as_f64());
+            assert!(p99 <= max, "{stage}: {st}");
+        }
+        assert!(st["exchange"]["mean"].as_f64().unwrap() > 0.0, "{st}");
+    }
+    // Lockstep runs publish frames: the hand-off is a stage; in-process ones record nothing.
+    assert!(lockstep[0]["stage_us"]["record"]["p50"].as_f64().is_some());
+    assert!(r["inprocess"][0]["stage_us"]["record"].is_null());
+    // The four in-process goals, each a ratio of two sides measured here, judged only at
+    // the goals' own sizes (never with --quick).
+    let goals = r["goals"].as_array().unwrap();
+    let names: Vec<&str> = goals.iter().map(|g| g["goal"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "first-tick",
+            "threads",
+            "throughput",
+            "stage-timing-overhead"
+        ]
+    );
+    for g in goals {
+        for k in ["measured", "baseline", "ratio"] {
+            assert!(g[k].as_f64().unwrap() > 0.0, "{k}: {g}");
+        }
+        assert!(g["met"].is_null(), "{g}");
+    }
+    // orca against RVO2: measured where pyrvo is installed, else a skip that says why.
+    let orca = &r["orca_vs_rvo2"];
+    assert!(orca["orca_ticks_per_s"].as_f64().unwrap() > 0.0, "{orca}");
+    match orca["rvo2_steps_per_s"].as_f64() {
+        Some(rvo2) => assert!(rvo2 > 0.0 && orca["ratio"].as_f64().unwrap() > 0.0),
+        None => assert!(orca["skipped"].as_str().unwrap().contains("pyrvo")),
+    }
     // Nothing of the bench's runs is left behind.
     let left: Vec<_> = std::fs::read_dir(dir.path("runs"))
         .map(|d| d.flatten().map(|e| e.path()).collect())

@@ -23,18 +23,18 @@ pub const PYTHON_ENV: &str = "RDV_PYRVO_PYTHON";
 /// RVO2's step, timed in Python around the C++ call; prints one JSON object.
 const SCRIPT: &str = r#"
 import json, sys, time
-from pyrvo import RVOSimulator, Vector2
+from pyrvo import RVOSimulator
 path, steps, gx, gy, nd, mn, radius, vmax, dt, th, tho = sys.argv[1:12]
 steps, mn = int(steps), int(mn)
 gx, gy, nd, radius, vmax, dt, th, tho = map(float, (gx, gy, nd, radius, vmax, dt, th, tho))
 sim = RVOSimulator(dt, nd, mn, th, tho, radius, vmax)
 for line in open(path):
     x, y = map(float, line.split())
-    i = sim.add_agent(Vector2(x, y))
+    i = sim.add_agent((x, y))
     dx, dy = gx - x, gy - y
     n = max((dx * dx + dy * dy) ** 0.5, 1e-9)
     s = min(vmax, n) / n
-    sim.set_agent_pref_velocity(i, Vector2(dx * s, dy * s))
+    sim.set_agent_pref_velocity(i, (dx * s, dy * s))
 times = []
 for _ in range(steps):
     t = time.perf_counter()

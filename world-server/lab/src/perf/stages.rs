@@ -31,7 +31,7 @@ fn row(s: &mut String, what: &str, r: &StageReport) {
         .iter()
         .zip(shares)
         .map(|((_, l), (_, share))| match l {
-            Some(l) => format!("{:.0} / {:.0} ({:.0}%)", l.p50, l.p99, 100.0 * share),
+            Some(l) => format!("{:.1} / {:.1} ({:.0}%)", l.p50, l.p99, 100.0 * share),
             None => "-".into(),
         })
         .collect();
