@@ -222,6 +222,9 @@ pub struct RunSummary {
     /// `reported_controllers` (controller, version, robots) and `unreported_robots`.
     #[serde(flatten)]
     pub reported: super::reported::Reported,
+    /// Wall time per tick of each stage, microseconds (`null` when the plan turned the
+    /// timings off): where the ticks' time went (`crate::sim::stages`).
+    pub stage_us: Option<crate::sim::stages::StageReport>,
 }
 
 impl RunSummary {
@@ -315,6 +318,7 @@ pub(crate) fn base(sim: &Simulation<'_>, plan: &RunPlan, interrupted: bool) -> R
         } else {
             super::reported::Reported::default()
         },
+        stage_us: None,
     }
 }
 
