@@ -357,6 +357,7 @@ fn recorder_rate(spec: &BenchSpec) -> Result<RecorderRow, String> {
     let report = rec.finish().map_err(|e| e.to_string())?;
     let secs = t.elapsed().as_secs_f64();
     let _ = std::fs::remove_file(&path);
+    let _ = std::fs::remove_file(path.with_extension("layout.json"));
     Ok(RecorderRow {
         robots: n,
         frames: spec.recorder_frames,
