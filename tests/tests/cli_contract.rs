@@ -312,7 +312,14 @@ fn benchmark_is_still_the_old_name_of_compare() {
 #[test]
 fn the_default_transport_written_out_still_goes_with_in_process_agents() {
     let dir = Scratch::new("iox-in-process");
-    let args = ["--transport", "iceoryx2", "--agents", "in-process", "--duration", "1"];
+    let args = [
+        "--transport",
+        "iceoryx2",
+        "--agents",
+        "in-process",
+        "--duration",
+        "1",
+    ];
     let s = run_summary(&dir, "fig6-modified-single", &args);
     assert_eq!(s["agents"], "in-process");
     assert_eq!(s["ticks"], 100);

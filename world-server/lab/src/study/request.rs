@@ -194,7 +194,7 @@ impl Manifest {
     pub fn check(&self) -> Result<(), String> {
         let empty =
             |name: &str, n: usize| (n == 0).then(|| format!("--{name} needs at least one value"));
-        for e in [
+        let first_empty = [
             empty("families", self.families.len()),
             empty("controllers", self.controllers.len()),
             empty("sensing-delay-ms", self.sensing_delay_ms.len()),
@@ -202,7 +202,8 @@ impl Manifest {
         ]
         .into_iter()
         .flatten()
-        {
+        .next();
+        if let Some(e) = first_empty {
             return Err(e);
         }
         for k in 0..self.controllers.len() {
