@@ -45,13 +45,16 @@ fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
-/// `runs.csv` without the columns that measure wall-clock time (they differ between any two
-/// runs of the same point): the header, then every row, in order.
+/// `runs.csv` without the columns that measure wall-clock time (the wall time, the tick
+/// latency and the per-stage timings: they differ between any two runs of the same point):
+/// the header, then every row, in order.
 fn without_wall_clock(csv: &str) -> Vec<Vec<String>> {
     let header = split(csv.lines().next().unwrap());
     let keep: Vec<bool> = header
         .iter()
-        .map(|h| *h != "wall_time_s" && !h.starts_with("tick_latency_us"))
+        .map(|h| {
+            *h != "wall_time_s" && !h.starts_with("tick_latency_us") && !h.starts_with("stage_us")
+        })
         .collect();
     csv.lines()
         .map(|l| {
