@@ -282,20 +282,32 @@ fn process_and_in_process_runs_record_the_same_simulation() {
     }
 }
 
+/// A realtime run of `scenario` recorded into `mcap`, its runs folder in `dir`, its output
+/// piped (the recorder-death tests watch it while it runs).
+fn spawn_realtime_recorded(
+    dir: &Scratch,
+    scenario: &str,
+    duration: &str,
+    mcap: &Path,
+    summary: &Path,
+) -> std::process::Child {
+    let sc = scenario_path(scenario);
+    Command::new(bin("world-server"))
+        .args(["run", s(&sc), "--mode", "realtime", "--duration", duration])
+        .args(["--record", s(mcap), "--summary", s(summary)])
+        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 #[test]
 fn a_recorder_that_dies_is_reported_and_salvage_restores_its_file_whole() {
     let dir = Scratch::new("rec-kill");
     let mcap = dir.path("killed.mcap");
     let summary = dir.path("s.json");
-    let sc = scenario_path("sec7-comparison");
-    let server = Command::new(bin("world-server"))
-        .args(["run", s(&sc), "--mode", "realtime", "--duration", "6"])
-        .args(["--record", s(&mcap), "--summary", s(&summary)])
-        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let server = spawn_realtime_recorded(&dir, "sec7-comparison", "6", &mcap, &summary);
     let pid = server.id();
     await_agents(pid, 10);
     std::thread::sleep(Duration::from_millis(3000));
@@ -726,15 +738,7 @@ fn a_recorder_that_cannot_name_its_file_failed_and_did_not_die() {
     let dir = Scratch::new("rec-fail");
     let mcap = dir.path("taken.mcap");
     let summary = dir.path("s.json");
-    let sc = scenario_path("fig6-modified-single");
-    let server = Command::new(bin("world-server"))
-        .args(["run", s(&sc), "--mode", "realtime", "--duration", "3"])
-        .args(["--record", s(&mcap), "--summary", s(&summary)])
-        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let server = spawn_realtime_recorded(&dir, "fig6-modified-single", "3", &mcap, &summary);
     await_agents(server.id(), 1);
     // The name is free when the run starts and taken by a folder when the recording is
     // complete: the recorder refuses to replace it and exits 1.

@@ -162,7 +162,7 @@ fn timed_run(sc: &Scenario, workers: Workers, stage_timings: bool) -> Result<Run
 }
 
 /// Ticks per second of a run's median tick.
-fn median_rate(s: &RunSummary) -> f64 {
+pub(super) fn median_rate(s: &RunSummary) -> f64 {
     1e6 / s.tick_latency_us.p50.max(1e-9)
 }
 

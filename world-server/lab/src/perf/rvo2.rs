@@ -140,7 +140,7 @@ pub fn row(n: usize, ticks: u64, quick: bool, scratch: &Path) -> Result<OrcaRow,
         ..RunPlan::in_process(sc.clone())
     };
     let s = run(&plan, &mut Silent).map_err(|e| e.to_string())?;
-    let orca = 1e6 / s.tick_latency_us.p50.max(1e-9);
+    let orca = super::goals::median_rate(&s);
     let (rvo2, skipped) = match rvo2_rate(&sc.positions, sc.rendezvous, ticks, scratch) {
         Ok(r) => (Some(r), None),
         Err(e) => (None, Some(e)),
