@@ -526,6 +526,8 @@ fn waiting_server(runs: &Runs, run_id: &str) -> Reaped {
             "--quiet",
             "--spawn-skip",
             "0",
+            "--join-timeout-s",
+            "120",
             "--run-id",
             run_id,
         ])
@@ -766,6 +768,9 @@ fn a_mixed_run_says_which_robot_ran_what() {
     srv.arg("run")
         .arg(scenario_path("fig7-modified-swarm"))
         .args(["--duration", "3", "--no-record", "--spawn-skip", "0"])
+        // A Python interpreter starting on a loaded 2-core CI machine took more than the
+        // default 10.5 s for ten agents once; the test is about the names, not the wait.
+        .args(["--join-timeout-s", "120"])
         .args(["--run-id", "py-mixed", "--summary"])
         .arg(&summary)
         .env(RUNS_DIR_ENV, runs.dir())
