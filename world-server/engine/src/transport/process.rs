@@ -7,7 +7,7 @@
 //! Lockstep waits (event-driven, with a per-tick timeout) for every live agent; realtime
 //! takes the newest command it has.
 
-use super::roster::{self, AgentSlot, State};
+use super::roster::{self, AgentSlot, Ports, State};
 use super::table::{AgentsMode, Opening, Transport};
 use super::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
 use crate::transport::run_dir;
@@ -20,9 +20,6 @@ use shared_types::{AgentConfig, Command, Sensing};
 use std::path::PathBuf;
 use std::process::Child;
 use std::time::{Duration, Instant};
-
-/// How often a joining run looks for agents that exited before joining.
-const JOIN_POLL: Duration = Duration::from_millis(50);
 
 /// The table's row for agent processes over iceoryx2 (the default transport).
 pub struct Iceoryx2;
@@ -175,12 +172,12 @@ fn ensure_fd_limit(agents: usize) -> Result<(), LinkError> {
 }
 
 /// What iceoryx2 keeps per robot besides its [`AgentSlot`].
-struct Ports {
+pub(in crate::transport) struct RobotPorts {
     ports: ServerPorts,
     config: AgentConfig,
 }
 
-type Robot = AgentSlot<Ports>;
+type Robot = AgentSlot<RobotPorts>;
 
 /// The run's agents; dropping it stops and reaps them.
 pub struct ProcessAgents {
@@ -263,7 +260,7 @@ impl AgentLink for ProcessAgents {
         sensing: &[Sensing],
         commands: &mut [Option<Command>],
     ) -> Result<(), LinkError> {
-        self.session()?.exchange(sensing, commands)
+        roster::exchange(self.session()?, sensing, commands)
     }
 
     fn take_events(&mut self, out: &mut Vec<LinkEvent>) {
@@ -319,7 +316,7 @@ impl Session {
         for c in configs {
             let ports =
                 ServerPorts::create(&me.node, &me.opts.run, c.robot_id, n).map_err(err("start"))?;
-            me.robots.push(Robot::new(Ports { ports, config: *c }));
+            me.robots.push(Robot::new(RobotPorts { ports, config: *c }));
             let i = me.robots.len() - 1;
             if !me.opts.spawn_skip.contains(&(i as u32)) {
                 me.spawn(i)?;
@@ -327,7 +324,7 @@ impl Session {
             // Configure the agents that are already up, so their events never pile up, and
             // keep at most MAX_JOINING agents joining at once.
             me.collect(Duration::ZERO, u64::MAX, &mut [])?;
-            me.wait_joining_at_most(deadline, MAX_JOINING - 1)?;
+            roster::await_joined(&mut me, deadline, MAX_JOINING - 1)?;
         }
         me.wait_joined(deadline)?;
         me.joined_after = started.elapsed();
@@ -342,83 +339,7 @@ impl Session {
             .ports
             .acquire_control(&self.node, &self.opts.run)
             .map_err(err(format!("control service of robot {i}")))?;
-        let child = roster::spawn_agent(&self.opts, i, &[])?;
-        self.robots[i].spawned(child);
-        Ok(())
-    }
-
-    /// Answers `Attached` with the configuration until every robot has joined or `deadline`
-    /// passes; an agent that exits while joining fails the start.
-    fn wait_joined(&mut self, deadline: Instant) -> Result<(), LinkError> {
-        self.wait_joining_at_most(deadline, 0)
-    }
-
-    /// Like [`Self::wait_joined`], until at most `most` robots are still joining (with
-    /// `most > 0`, only agents the server started count: hand-started ones may come later).
-    fn wait_joining_at_most(&mut self, deadline: Instant, most: usize) -> Result<(), LinkError> {
-        let mut next_poll = Instant::now() + JOIN_POLL;
-        loop {
-            let joining = self
-                .robots
-                .iter()
-                .filter(|r| r.state == State::Joining && (most == 0 || r.child.is_some()));
-            if joining.count() <= most {
-                return Ok(());
-            }
-            let now = Instant::now();
-            if now >= next_poll {
-                next_poll = now + JOIN_POLL;
-                self.check_joining_alive()?;
-            }
-            if now >= deadline {
-                return Err(self.not_joined());
-            }
-            let wait = (deadline - now).min(next_poll.saturating_duration_since(now));
-            self.collect(wait, u64::MAX, &mut [])?;
-        }
-    }
-
-    fn check_joining_alive(&mut self) -> Result<(), LinkError> {
-        roster::exited_while_joining(&mut self.robots)
-    }
-
-    fn not_joined(&self) -> LinkError {
-        LinkError(format!(
-            "agents {} did not join within {:?}",
-            roster::not_joined(&self.robots),
-            self.opts.join_timeout
-        ))
-    }
-
-    /// Waits up to `timeout` for agent events and handles them: configurations for attached
-    /// agents, joined agents turn live, commands for `tick` land in `commands`. Returns how
-    /// many commands for `tick` arrived.
-    fn collect(
-        &mut self,
-        timeout: Duration,
-        tick: u64,
-        commands: &mut [Option<Command>],
-    ) -> Result<usize, LinkError> {
-        let events = &mut self.events_in;
-        events.clear();
-        let record = |a: EventActivation| events.push(AgentEvent::from_event(a.id));
-        // A signal interrupting the wait (SIGINT on its way to the stop flag, SIGCHLD) is
-        // no error: whatever arrived is read below, the rest on the next wait.
-        let waited = if timeout.is_zero() {
-            self.ready.try_wait(record)
-        } else {
-            self.ready.timed_wait(record, timeout)
-        };
-        match waited {
-            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-            Err(e) => return Err(LinkError(format!("waiting for commands: {e:?}"))),
-        }
-        let mut arrived = 0;
-        for k in 0..self.events_in.len() {
-            let e = self.events_in[k];
-            arrived += self.handle(e, tick, commands)?;
-        }
-        Ok(arrived)
+        self.robots[i].spawn(&self.opts, i, &[])
     }
 
     /// Handles one agent event; returns 1 if it brought the command for `tick`.
@@ -521,62 +442,74 @@ fn read_commands(
     Ok(arrived)
 }
 
-impl Session {
-    fn exchange(
-        &mut self,
-        sensing: &[Sensing],
-        commands: &mut [Option<Command>],
-    ) -> Result<(), LinkError> {
-        let tick = sensing.first().map_or(0, |s| s.tick);
-        let mut pending = 0usize;
-        for (r, s) in self.robots.iter_mut().zip(sensing) {
-            if r.state == State::Live {
-                r.link.ports.send_sensing(*s).map_err(err("tick"))?;
-                pending += 1;
-            }
-        }
-        if self.opts.lockstep {
-            self.lockstep_wait(pending, tick, commands)
-        } else {
-            self.realtime_take(tick, commands)
-        }
+impl Ports for Session {
+    type Link = RobotPorts;
+    fn slots(&mut self) -> &mut [Robot] {
+        &mut self.robots
     }
-
-    /// Lockstep: waits (event-driven) for every live agent's command for `tick`, at most the
-    /// tick timeout; then looks for dead agents and lets restarted ones rejoin.
-    fn lockstep_wait(
+    fn options(&self) -> &ProcessOptions {
+        &self.opts
+    }
+    fn send(&mut self, robot: usize, sensing: &Sensing) -> Result<(), LinkError> {
+        self.robots[robot]
+            .link
+            .ports
+            .send_sensing(*sensing)
+            .map_err(err("tick"))
+    }
+    /// Waits up to `timeout` for agent events and handles them: configurations for attached
+    /// agents, joined agents turn live, commands for `tick` land in `commands`. Returns how
+    /// many commands for `tick` arrived.
+    fn collect(
         &mut self,
-        pending: usize,
+        timeout: Duration,
         tick: u64,
         commands: &mut [Option<Command>],
-    ) -> Result<(), LinkError> {
-        let pending = roster::await_commands(pending, self.opts.tick_timeout, |left| {
-            self.collect(left, tick, commands)
-        })?;
-        if pending > 0 {
-            let restarted = self.check_liveness()?;
-            if !restarted.is_empty() {
-                // A restarted agent rejoins before the next tick.
-                let deadline = Instant::now() + self.opts.join_timeout;
-                self.wait_joined(deadline)?;
-            }
+    ) -> Result<usize, LinkError> {
+        let events = &mut self.events_in;
+        events.clear();
+        let record = |a: EventActivation| events.push(AgentEvent::from_event(a.id));
+        // A signal interrupting the wait (SIGINT on its way to the stop flag, SIGCHLD) is
+        // no error: whatever arrived is read below, the rest on the next wait.
+        let waited = if timeout.is_zero() {
+            self.ready.try_wait(record)
+        } else {
+            self.ready.timed_wait(record, timeout)
+        };
+        match waited {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(LinkError(format!("waiting for commands: {e:?}"))),
+        }
+        let mut arrived = 0;
+        for k in 0..self.events_in.len() {
+            let e = self.events_in[k];
+            arrived += self.handle(e, tick, commands)?;
+        }
+        Ok(arrived)
+    }
+    /// Looks for dead agents when a command is missing, and lets restarted ones rejoin
+    /// before the next tick.
+    fn after_lockstep(&mut self, missing: usize) -> Result<(), LinkError> {
+        if missing > 0 && !self.check_liveness()?.is_empty() {
+            let deadline = Instant::now() + self.opts.join_timeout;
+            self.wait_joined(deadline)?;
         }
         Ok(())
     }
-
-    /// Realtime: takes the newest command of every live agent, never waiting.
-    fn realtime_take(
-        &mut self,
-        tick: u64,
-        commands: &mut [Option<Command>],
-    ) -> Result<(), LinkError> {
-        self.collect(Duration::ZERO, tick, &mut [])?;
-        roster::latest_commands(&self.robots, commands);
+    /// Looks for dead agents every 200 ms.
+    fn after_realtime(&mut self) -> Result<(), LinkError> {
         if self.last_liveness.elapsed() > Duration::from_millis(200) {
             self.last_liveness = Instant::now();
             self.check_liveness()?;
         }
         Ok(())
+    }
+    fn not_joined(&self) -> LinkError {
+        LinkError(format!(
+            "agents {} did not join within {:?}",
+            roster::not_joined(&self.robots),
+            self.opts.join_timeout
+        ))
     }
 }
 

@@ -2,7 +2,8 @@
 
 use super::ZenohOptions;
 use super::session::{Declared, Incoming};
-use crate::transport::roster::{self, AgentSlot, State};
+use crate::transport::ProcessOptions;
+use crate::transport::roster::{self, AgentSlot, Ports, State};
 use crate::transport::{AgentLink, LinkError, LinkEvent, LinkEventKind, Teardown};
 use shared_types::wire;
 use shared_types::{AgentConfig, Command, Sensing};
@@ -11,11 +12,8 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, channel};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-/// How often a joining run looks for spawned agents that exited before joining.
-const JOIN_POLL: Duration = Duration::from_millis(50);
-
 /// What Zenoh keeps per robot besides its [`AgentSlot`].
-struct Pending {
+pub(in crate::transport) struct Pending {
     /// Lockstep: sent this tick's sensing, its command not in yet.
     pending: bool,
 }
@@ -81,66 +79,7 @@ impl ZenohAgents {
     /// Starts robot `i`'s agent here, connecting to this server's endpoint.
     fn spawn(&mut self, i: usize) -> Result<(), LinkError> {
         let connect = ["--connect", self.opts.connect.as_str()];
-        let child = roster::spawn_agent(&self.opts.process, i, &connect)?;
-        self.robots[i].spawned(child);
-        Ok(())
-    }
-
-    fn wait_joined(&mut self, deadline: Instant) -> Result<(), LinkError> {
-        loop {
-            if self.robots.iter().all(|r| r.state != State::Joining) {
-                return Ok(());
-            }
-            self.check_spawned_alive()?;
-            let now = Instant::now();
-            if now >= deadline {
-                return Err(self.not_joined());
-            }
-            self.receive((deadline - now).min(JOIN_POLL), u64::MAX, &mut [])?;
-        }
-    }
-
-    fn check_spawned_alive(&mut self) -> Result<(), LinkError> {
-        roster::exited_while_joining(&mut self.robots)
-    }
-
-    fn not_joined(&self) -> LinkError {
-        let shown = roster::not_joined(&self.robots);
-        let how = if self.opts.external {
-            format!(
-                " (an agent joins with: robot-agent --connect {} --run {} --id K, its host \
-                 being this server's address as the agent reaches it)",
-                self.opts.listen, self.opts.process.run
-            )
-        } else {
-            String::new()
-        };
-        LinkError(format!(
-            "robots {shown} had no agent join over zenoh within {:?}{how}",
-            self.opts.process.join_timeout
-        ))
-    }
-
-    /// Waits up to `timeout` for one message, then takes every other one waiting. Returns
-    /// how many commands for `tick` filled their slot, and how many pending robots left.
-    fn receive(
-        &mut self,
-        timeout: Duration,
-        tick: u64,
-        commands: &mut [Option<Command>],
-    ) -> Result<usize, LinkError> {
-        let first = match self.rx.recv_timeout(timeout) {
-            Ok(m) => m,
-            Err(RecvTimeoutError::Timeout) => return Ok(0),
-            Err(RecvTimeoutError::Disconnected) => {
-                return Err(LinkError("the zenoh session closed".into()));
-            }
-        };
-        let mut done = self.handle(first, tick, commands);
-        while let Ok(m) = self.rx.try_recv() {
-            done += self.handle(m, tick, commands);
-        }
-        Ok(done)
+        self.robots[i].spawn(&self.opts.process, i, &connect)
     }
 
     /// Handles one message; returns 1 when it settles a robot still pending for `tick`
@@ -218,66 +157,78 @@ impl ZenohAgents {
         }
         usize::from(was_pending)
     }
+}
 
-    fn exchange(
-        &mut self,
-        sensing: &[Sensing],
-        commands: &mut [Option<Command>],
-    ) -> Result<(), LinkError> {
-        let tick = sensing.first().map_or(0, |s| s.tick);
-        // Joins and leaves that arrived between ticks, before choosing whom to send to.
+impl Ports for ZenohAgents {
+    type Link = Pending;
+    fn slots(&mut self) -> &mut [Robot] {
+        &mut self.robots
+    }
+    fn options(&self) -> &ProcessOptions {
+        &self.opts.process
+    }
+    /// Joins and leaves that arrived between ticks, before choosing whom to send to; no
+    /// robot waits for a command yet.
+    fn before_send(&mut self, tick: u64) {
         while let Ok(m) = self.rx.try_recv() {
             self.handle(m, tick, &mut []);
         }
-        let mut pending = 0usize;
-        for (i, s) in sensing.iter().enumerate() {
-            self.robots[i].link.pending = false;
-            if self.robots[i].state == State::Live {
-                wire::encode_sensing(s, &mut self.buf);
-                self.declared.sensing[i]
-                    .put(self.buf.as_slice())
-                    .wait()
-                    .map_err(|e| LinkError(format!("sending robot {i}'s sensing: {e}")))?;
-                self.robots[i].link.pending = self.opts.process.lockstep;
-                pending += 1;
-            }
-        }
-        if self.opts.process.lockstep {
-            self.lockstep_wait(pending, tick, commands)
-        } else {
-            self.realtime_take(tick, commands)
+        for r in &mut self.robots {
+            r.link.pending = false;
         }
     }
-
-    /// Lockstep: waits for every live agent's command for `tick` (an agent that leaves
-    /// meanwhile is no longer waited for), at most the tick timeout; then lets restarted
-    /// agents rejoin before the next tick.
-    fn lockstep_wait(
+    fn send(&mut self, robot: usize, sensing: &Sensing) -> Result<(), LinkError> {
+        wire::encode_sensing(sensing, &mut self.buf);
+        self.declared.sensing[robot]
+            .put(self.buf.as_slice())
+            .wait()
+            .map_err(|e| LinkError(format!("sending robot {robot}'s sensing: {e}")))?;
+        self.robots[robot].link.pending = self.opts.process.lockstep;
+        Ok(())
+    }
+    /// Waits up to `timeout` for one message, then takes every other one waiting. Returns
+    /// how many commands for `tick` filled their slot, and how many pending robots left.
+    fn collect(
         &mut self,
-        pending: usize,
+        timeout: Duration,
         tick: u64,
         commands: &mut [Option<Command>],
-    ) -> Result<(), LinkError> {
-        roster::await_commands(pending, self.opts.process.tick_timeout, |left| {
-            self.receive(left, tick, commands)
-        })?;
-        let rejoining = self.robots.iter().any(AgentSlot::rejoining);
-        if rejoining {
+    ) -> Result<usize, LinkError> {
+        let first = match self.rx.recv_timeout(timeout) {
+            Ok(m) => m,
+            Err(RecvTimeoutError::Timeout) => return Ok(0),
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err(LinkError("the zenoh session closed".into()));
+            }
+        };
+        let mut done = self.handle(first, tick, commands);
+        while let Ok(m) = self.rx.try_recv() {
+            done += self.handle(m, tick, commands);
+        }
+        Ok(done)
+    }
+    /// Restarted agents rejoin before the next tick.
+    fn after_lockstep(&mut self, _missing: usize) -> Result<(), LinkError> {
+        if self.robots.iter().any(AgentSlot::rejoining) {
             self.wait_joined(Instant::now() + self.opts.process.join_timeout)?;
         }
         Ok(())
     }
-
-    fn realtime_take(
-        &mut self,
-        tick: u64,
-        commands: &mut [Option<Command>],
-    ) -> Result<(), LinkError> {
-        while let Ok(m) = self.rx.try_recv() {
-            self.handle(m, tick, &mut []);
-        }
-        roster::latest_commands(&self.robots, commands);
-        Ok(())
+    fn not_joined(&self) -> LinkError {
+        let shown = roster::not_joined(&self.robots);
+        let how = if self.opts.external {
+            format!(
+                " (an agent joins with: robot-agent --connect {} --run {} --id K, its host \
+                 being this server's address as the agent reaches it)",
+                self.opts.listen, self.opts.process.run
+            )
+        } else {
+            String::new()
+        };
+        LinkError(format!(
+            "robots {shown} had no agent join over zenoh within {:?}{how}",
+            self.opts.process.join_timeout
+        ))
     }
 }
 
@@ -287,7 +238,7 @@ impl AgentLink for ZenohAgents {
         sensing: &[Sensing],
         commands: &mut [Option<Command>],
     ) -> Result<(), LinkError> {
-        ZenohAgents::exchange(self, sensing, commands)
+        roster::exchange(self, sensing, commands)
     }
 
     fn take_events(&mut self, out: &mut Vec<LinkEvent>) {

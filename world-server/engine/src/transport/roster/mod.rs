@@ -1,8 +1,13 @@
 //! What every process transport keeps per robot about its agent, and what they share to
 //! start, track and stop agents: the agent's state and restarts ([`AgentSlot`]), the
 //! command line a spawned agent gets ([`agent_command`]), its stderr, the join checks, who
-//! has not joined, the reaping. iceoryx2 (`process.rs`) and Zenoh (`zenoh/link.rs`) add
+//! has not joined, the reaping, and the tick and join wait over a transport's own ports
+//! ([`exchange`], [`Ports`]). iceoryx2 (`process.rs`) and Zenoh (`zenoh/link.rs`) add
 //! only their own ports.
+
+mod exchange;
+
+pub(super) use exchange::{Ports, await_joined, exchange};
 
 use super::{LinkError, ProcessOptions};
 use shared_types::Command;
@@ -51,6 +56,13 @@ impl<T> AgentSlot<T> {
             joins: 0,
             link,
         }
+    }
+
+    /// Starts robot `i`'s agent ([`spawn_agent`]): it is to join next.
+    pub fn spawn(&mut self, p: &ProcessOptions, i: usize, extra: &[&str]) -> Result<(), LinkError> {
+        let child = spawn_agent(p, i, extra)?;
+        self.spawned(child);
+        Ok(())
     }
 
     /// A new agent process for the robot: it is to join next.
