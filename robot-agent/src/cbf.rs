@@ -412,6 +412,7 @@ mod tests {
             }),
             neighbour: None,
             neighbours: [None; MAX_NEIGHBOURS],
+            velocities: [V2::zeros(); MAX_NEIGHBOURS],
         };
         let params = ControllerParams {
             gamma: 0.2,

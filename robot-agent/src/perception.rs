@@ -16,6 +16,9 @@ pub struct Perception {
     pub neighbour: Option<AvoidTask>,
     /// Every sensed robot, nearest first (`neighbour` is the first).
     pub neighbours: [Option<AvoidTask>; MAX_NEIGHBOURS],
+    /// The sensed velocity of each robot in `neighbours` (the one the world applied to it in
+    /// the last step); zero where there is none.
+    pub velocities: [V2; MAX_NEIGHBOURS],
 }
 
 impl Perception {
@@ -29,12 +32,17 @@ impl Perception {
         for (slot, p) in neighbours.iter_mut().zip(sensing.neighbours()) {
             *slot = Some(AvoidTask::from_robot(x, to_vec(*p), config.robot_id));
         }
+        let mut velocities = [V2::zeros(); MAX_NEIGHBOURS];
+        for (slot, v) in velocities.iter_mut().zip(sensing.neighbour_velocities()) {
+            *slot = to_vec(*v);
+        }
         Self {
             x,
             goal: to_vec(config.goal),
             obstacle,
             neighbour: neighbours[0],
             neighbours,
+            velocities,
         }
     }
 

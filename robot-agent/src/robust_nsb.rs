@@ -48,8 +48,17 @@ const BLOCKED: f64 = 0.3;
 const BODIES_FIRST: f64 = 0.75;
 /// Within this many `d` of the goal the goal velocity is summed, not projected (gathering).
 const GATHER_INNER: f64 = 3.0;
-/// Beyond this many `d` of the goal the NSB projection applies in full.
+/// Beyond this many `d` of the goal the NSB projection applies in full (but behind robots at
+/// rest, [`resting_ahead`]).
 const GATHER_OUTER: f64 = 4.0;
+/// A sensed robot slower than this share of the top speed is at rest...
+const REST_SLOW: f64 = 0.05;
+/// ...and one faster than this share is moving (blended in between).
+const REST_MOVING: f64 = 0.15;
+/// Within this many `d` of the goal one robot at rest ahead marks the crowd's rim...
+const CROWD_ONE: f64 = 8.0;
+/// ...beyond this many it takes two (blended in between).
+const CROWD_TWO: f64 = 10.0;
 /// The safety filter keeps robot centres this many `d` apart: past the bodies' contact
 /// (`2 radius`, 0.5 d on the shipped maps) and inside the `d` the NSB laws work at.
 const KEEP_ROBOT: f64 = 0.6;
@@ -99,12 +108,7 @@ fn nominal(
 
     if let (Some(f), Some(wall)) = (follow, p.obstacle) {
         let tangent = f.turn.tangent(wall.r);
-        // A robot ahead along the wall: the direction from it to us points backwards.
-        let ahead = close()
-            .filter(|t| t.r.dot(&tangent) < -0.5)
-            .map(|t| t.distance)
-            .fold(f64::INFINITY, f64::min);
-        let yield_factor = ((ahead - 0.5 * d) / (0.5 * d)).clamp(0.0, 1.0);
+        let yield_factor = wall_yield(params, p, tangent);
         let u_fw = tangent * (params.k_fw * yield_factor) + wall.velocity(params.lambda_ob, d);
         return match nearest {
             // Bodies first: a robot about to touch is avoided in full, not only along the wall.
@@ -122,13 +126,35 @@ fn nominal(
 
     let (v_mode, robot_near) = match nearest {
         Some(nb) => (
-            u_rep + gathering_goal(params, &nb, gtg, dist_to_goal, turn),
+            u_rep + gathering_goal(params, p, &nb, gtg, dist_to_goal, turn),
             true,
         ),
         None => (gtg, false),
     };
     let (v, mode) = with_obstacle_priority(params, p, v_mode, robot_near);
     (v, mode, None)
+}
+
+/// Rule 5: the share of its follow-wall speed a robot keeps behind a robot ahead of it along
+/// the wall (the direction from that robot to this one points backwards): none at `d / 2`,
+/// all at `d`. Only a robot ahead that moves along the wall the same way is yielded to
+/// (blended in over `REST_SLOW` of the top speed): two followers that face each other on
+/// the walls of a cup would otherwise each wait for the other for ever.
+fn wall_yield(params: &ControllerParams, p: &Perception, tangent: V2) -> f64 {
+    let d = params.safe_distance;
+    p.neighbours
+        .iter()
+        .zip(&p.velocities)
+        .filter_map(|(t, v)| {
+            t.filter(|t| t.is_active(d) && t.r.dot(&tangent) < -0.5)
+                .map(|t| (t, v))
+        })
+        .map(|(t, v)| {
+            let keep = ((t.distance - 0.5 * d) / (0.5 * d)).clamp(0.0, 1.0);
+            let leading = (v.dot(&tangent) / (REST_SLOW * params.max_speed)).clamp(0.0, 1.0);
+            1.0 - (1.0 - keep) * leading
+        })
+        .fold(1.0, f64::min)
 }
 
 /// Where robots gather (`GATHER_INNER d` to `GATHER_OUTER d` from the goal) the goal velocity
@@ -138,20 +164,63 @@ fn nominal(
 /// (`u_OA` is exactly that pair term's gradient), so `V` falls every tick and the crowd
 /// comes to rest; the null-space projection instead keeps the tangential part of the goal
 /// velocity alive against the nearest robot forever (see docs/settling.md).
+///
+/// A crowd that has come to rest grows outwards past any fixed radius (128 robots reach
+/// 5 `d` from the goal), so the sum also applies behind robots at rest towards the goal
+/// ([`resting_ahead`]): the crowd settles ring by ring from its core outwards.
 fn gathering_goal(
     params: &ControllerParams,
+    p: &Perception,
     nb: &AvoidTask,
     gtg: V2,
     dist_to_goal: f64,
     turn: Turn,
 ) -> V2 {
     let d = params.safe_distance;
-    let w =
+    let far =
         ((dist_to_goal - GATHER_INNER * d) / ((GATHER_OUTER - GATHER_INNER) * d)).clamp(0.0, 1.0);
+    let w = far.min(1.0 - resting_ahead(params, p, gtg));
     if w == 0.0 {
         return gtg;
     }
     gtg + (goal_past(params, nb, gtg, dist_to_goal, turn) - gtg) * w
+}
+
+/// How much robots within `d` lie at rest between this robot and the goal: per sensed
+/// robot, 1 within 45 degrees of the goal direction falling to 0 at 90 degrees, times 1 below
+/// `REST_SLOW` of the top speed falling to 0 at `REST_MOVING`. Within `CROWD_ONE d` of the
+/// goal the largest over the close robots counts; beyond `CROWD_TWO d` the second largest
+/// (blended in between): far out, one robot at rest in the way (a dead agent, the last of a
+/// convoy) is to be passed with rule 4's sidestep, not queued behind, while a robot on the
+/// rim of a large crowd at rest sits between two of it. Only sensed positions and
+/// velocities (continuous in both, so the law stays continuous).
+fn resting_ahead(params: &ControllerParams, p: &Perception, gtg: V2) -> f64 {
+    let d = params.safe_distance;
+    let Some(dir) = gtg.try_normalize(1e-12) else {
+        return 0.0;
+    };
+    let vmax = params.max_speed;
+    let best = p
+        .neighbours
+        .iter()
+        .zip(&p.velocities)
+        .filter_map(|(t, v)| t.filter(|t| t.is_active(d)).map(|t| (t, v)))
+        .map(|(t, v)| {
+            let ahead = (-t.r.dot(&dir) * std::f64::consts::SQRT_2).clamp(0.0, 1.0);
+            let rest = ((REST_MOVING * vmax - v.norm()) / ((REST_MOVING - REST_SLOW) * vmax))
+                .clamp(0.0, 1.0);
+            ahead * rest
+        })
+        .fold([0.0, 0.0], |[first, second], r: f64| {
+            if r > first {
+                [r, first]
+            } else {
+                [first, second.max(r)]
+            }
+        });
+    let [one, two] = best;
+    let near = ((CROWD_TWO * d - p.dist_to_goal()) / ((CROWD_TWO - CROWD_ONE) * d)).clamp(0.0, 1.0);
+    two + (one - two) * near
 }
 
 /// The goal velocity next to robot `nb`: projected only when it points towards `nb`, with a
@@ -265,8 +334,10 @@ mod tests {
 
     #[test]
     fn a_follower_yields_to_the_robot_ahead_on_the_wall() {
-        // Following a top face clockwise (+x) with a robot 1.1 ahead on the wall.
+        // Following a top face clockwise (+x) with a robot 1.1 ahead on the wall, moving on
+        // along it.
         let mut s = sensing(Point2::new(40.0, 62.0), &[Point2::new(41.1, 62.0)]);
+        s.neighbour_velocities[0] = Point2::new(1.0, 0.0);
         s.has_obstacle = 1;
         s.obstacle = SensedObstacle {
             point: Point2::new(40.0, 60.0),
@@ -333,5 +404,82 @@ mod tests {
             );
             assert_eq!(next.follow.unwrap().turn, Turn::Clockwise, "x = {x}");
         }
+    }
+
+    /// The wall follower of the test above, its state and its goal.
+    fn on_the_top_face(neighbour: Point2, velocity: Point2) -> Point2 {
+        let mut s = sensing(Point2::new(40.0, 62.0), &[neighbour]);
+        s.neighbour_velocities[0] = velocity;
+        s.has_obstacle = 1;
+        s.obstacle = SensedObstacle {
+            point: Point2::new(40.0, 60.0),
+            normal: Point2::new(0.0, 1.0),
+            distance: 2.0,
+        };
+        let state = ControllerState {
+            follow: Some(FollowWall {
+                turn: Turn::Clockwise,
+                chi: 42.0,
+            }),
+            ..ControllerState::default()
+        };
+        decide(&cfg(Point2::new(40.0, 20.0)), &state, &s).0.velocity
+    }
+
+    /// Two followers facing each other on a cup's walls, both at rest: yielding to a robot
+    /// ahead that does not move on would hold both for ever (a 128-robot crowd map did), so
+    /// only a robot moving along the wall the same way is yielded to. On the top face,
+    /// clockwise runs towards +x; the robot 1.6 ahead is at x = 41.6.
+    #[test]
+    fn a_follower_does_not_wait_for_a_robot_ahead_at_rest_or_coming_back() {
+        let ahead = Point2::new(41.6, 62.0);
+        let free = on_the_top_face(Point2::new(35.0, 70.0), Point2::new(0.0, 0.0)).x;
+        let moving_on = on_the_top_face(ahead, Point2::new(1.0, 0.0)).x;
+        let at_rest = on_the_top_face(ahead, Point2::new(0.0, 0.0)).x;
+        let coming = on_the_top_face(ahead, Point2::new(-1.0, 0.0)).x;
+        assert!(free > 1.5, "a free follower goes along the face: {free}");
+        assert!(
+            at_rest > moving_on + 0.5,
+            "yields to a leader only: {at_rest} vs {moving_on}"
+        );
+        assert!((coming - at_rest).abs() < 1e-12, "{coming} vs {at_rest}");
+    }
+
+    /// The law before its safety filter, for `sensing` and a goal at `goal`.
+    fn nominal_velocity(s: &Sensing, goal: Point2) -> V2 {
+        let c = cfg(goal);
+        nominal(&c.params, &Perception::new(&c, s), None).0
+    }
+
+    /// Far from the goal (beyond 4 d), two robots at rest ahead within d mean the crowd that
+    /// gathered reaches this far: the goal velocity is summed with the repulsions (the crowd
+    /// comes to rest ring by ring, as 128 robots did not before); with one of them moving
+    /// on, or with one robot at rest alone in the way, the NSB projection and its sidestep
+    /// apply as before.
+    #[test]
+    fn behind_robots_at_rest_ahead_the_goal_velocity_is_summed_even_far_from_the_goal() {
+        let x = Point2::new(10.0, 0.0);
+        let pair = [Point2::new(11.5, 0.8), Point2::new(11.5, -0.9)];
+        let goal = Point2::new(30.0, 0.0);
+        let xv = crate::vector::to_vec(x);
+        let rep: V2 = pair
+            .iter()
+            .map(|p| AvoidTask::from_robot(xv, crate::vector::to_vec(*p), 0).velocity(5.0, 2.0))
+            .sum();
+        let sum = V2::new(20.0, 0.0) + rep;
+        let mut s = sensing(x, &pair);
+        assert!((nominal_velocity(&s, goal) - sum).norm() < 1e-12);
+        s.neighbour_velocities[1] = Point2::new(3.0, 0.0);
+        assert!(
+            (nominal_velocity(&s, goal) - sum).norm() > 1.0,
+            "one moves on"
+        );
+        let alone = sensing(x, &pair[..1]);
+        let one = AvoidTask::from_robot(xv, crate::vector::to_vec(pair[0]), 0);
+        let alone_sum = V2::new(20.0, 0.0) + one.velocity(5.0, 2.0);
+        assert!(
+            (nominal_velocity(&alone, goal) - alone_sum).norm() > 1.0,
+            "one alone"
+        );
     }
 }

@@ -90,7 +90,9 @@ impl<T> AgentSlot<T> {
         self.child.take()
     }
 
-    /// A robot whose agent joined before is joining again (a restart).
+    /// A robot whose agent joined before is joining again (a restart; Zenoh's restarted
+    /// agents rejoin through the tick, iceoryx2's are awaited where they are restarted).
+    #[cfg(any(test, feature = "zenoh"))]
     pub fn rejoining(&self) -> bool {
         self.state == State::Joining && self.joins > 0
     }
