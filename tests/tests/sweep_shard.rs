@@ -45,6 +45,17 @@ fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// The SVG files of a folder, sorted.
+fn svg_files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".svg"))
+        .collect();
+    v.sort();
+    v
+}
+
 /// `runs.csv` without the columns that measure wall-clock time (the wall time, the tick
 /// latency and the per-stage timings: they differ between any two runs of the same point):
 /// the header, then every row, in order.
@@ -142,15 +153,17 @@ fn three_shards_merged_give_the_unsharded_sweep() {
     for (k, line) in merged_csv.lines().skip(1).enumerate() {
         assert_eq!(line, shard_rows[k % 3][k / 3], "point {k}");
     }
-    for plot in [
-        "all-in-vs-sensing_delay_ticks.svg",
-        "all-in-vs-noise.svg",
-        "time-to-consensus.svg",
-    ] {
+    // The same plots (a heatmap per controller and outcome for the two axes, and the time to
+    // consensus) and the same cells.csv.
+    let plots = svg_files(&whole);
+    assert_eq!(plots, svg_files(&merged));
+    assert_eq!(plots.len(), 2 * 3 + 1, "{plots:?}");
+    assert!(plots.contains(&"strict-success-robust-nsb-sensing_delay_ticks-x-noise.svg".into()));
+    for plot in plots.iter().map(String::as_str).chain(["cells.csv"]) {
         assert_eq!(
             read(&merged.join(plot)),
             read(&whole.join(plot)),
-            "{plot}: the same plot"
+            "{plot}: the same file"
         );
     }
     let meta: serde_json::Value =

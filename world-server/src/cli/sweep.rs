@@ -1,12 +1,15 @@
 //! `world-server sweep` and `world-server sweep merge`: their command lines and commands.
 
 use super::CliError;
+use rendezvous_engine::run::{AgentsMode, Timing};
 use rendezvous_engine::scenario::Overrides;
 use rendezvous_lab::benchmark::Variant;
 use rendezvous_lab::pool::default_jobs;
 use rendezvous_lab::sweep::axes::{AxisDef, FaultAxes, SweepSpec};
 use rendezvous_lab::sweep::shard::{Merged, Shard, ShardMeta, SweepDefinition, merge};
-use rendezvous_lab::sweep::{Row, SweepError, parse_seeds, run_sweep, table, write_outputs};
+use rendezvous_lab::sweep::{
+    Execution, Row, SweepError, parse_seeds, run_sweep, table, write_outputs,
+};
 use std::path::{Path, PathBuf};
 
 /// The most runs one sweep may have.
@@ -68,11 +71,24 @@ pub struct SweepRequest {
     /// Simulated seconds per run, replacing `[world].duration`.
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
+    /// lockstep: every tick waits for every agent (deterministic); realtime: ticks follow the
+    /// wall clock at 1/dt (what --extra-delay-ms needs; the results are not reproducible, and
+    /// the table says so).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    pub mode: Timing,
+    /// Where agents run: inside the server, or one robot-agent process per robot over
+    /// iceoryx2, as `run --agents process`.
+    #[arg(long, value_enum, default_value = "in-process")]
+    pub agents: AgentsMode,
+    /// Process agents: the robot-agent executable [default: next to world-server].
+    #[arg(long)]
+    pub agent_bin: Option<PathBuf>,
     /// Run only shard I of N (I from 1 to N): the points whose index k in the full sweep has
     /// k mod N = I - 1. Writes `shard.json` beside the outputs for `sweep merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
-    /// Runs at once [default: the number of cores].
+    /// Runs at once [default: the number of cores; 1 with --mode realtime, so that runs paced
+    /// by the wall clock do not share cores].
     #[arg(long)]
     pub jobs: Option<usize>,
     /// Output folder.
@@ -100,6 +116,7 @@ impl From<SweepError> for CliError {
         match e {
             SweepError::Scenario(e) => CliError::Scenario(e),
             SweepError::Refused(s) => CliError::BadInput(s),
+            SweepError::Run(s) => CliError::Failed(s),
         }
     }
 }
@@ -128,9 +145,58 @@ fn spec(r: &SweepRequest) -> Result<SweepSpec, CliError> {
     })
 }
 
+/// How the runs are made, from `--mode`, `--agents` and `--agent-bin`; refuses what a sweep
+/// cannot do (external agents, a realtime-only axis in lockstep).
+fn execution(r: &SweepRequest) -> Result<Execution, CliError> {
+    let realtime = r.mode == Timing::Realtime;
+    if !realtime && !r.faults.extra_delay_ms.is_empty() {
+        return Err(CliError::BadInput(
+            "--extra-delay-ms is a wall-clock delay: it needs --mode realtime (lockstep ignores it)"
+                .into(),
+        ));
+    }
+    let agent_bin = match r.agents {
+        AgentsMode::InProcess => {
+            if r.agent_bin.is_some() {
+                return Err(CliError::BadInput(
+                    "--agent-bin starts agent processes; it needs --agents process".into(),
+                ));
+            }
+            None
+        }
+        AgentsMode::Process => Some(match &r.agent_bin {
+            Some(b) if b.is_file() => b.clone(),
+            Some(b) => {
+                return Err(CliError::BadInput(format!(
+                    "--agent-bin {}: no such file",
+                    b.display()
+                )));
+            }
+            None => super::sibling("robot-agent")
+                .filter(|b| b.is_file())
+                .ok_or_else(|| {
+                    CliError::Failed(
+                        "robot-agent not found next to world-server; give --agent-bin".into(),
+                    )
+                })?,
+        }),
+        AgentsMode::External => {
+            return Err(CliError::BadInput(
+                "a sweep starts its own agents: --agents in-process or process, not external"
+                    .into(),
+            ));
+        }
+    };
+    Ok(Execution {
+        realtime,
+        agent_bin,
+    })
+}
+
 /// `world-server sweep`: every point, or one shard's.
 pub fn sweep(r: &SweepRequest, scenario: &Path, out: &Path) -> Result<u8, CliError> {
     let spec = spec(r)?;
+    let exec = execution(r)?;
     let total = spec
         .point_count()
         .filter(|&n| n <= MAX_POINTS)
@@ -143,19 +209,22 @@ pub fn sweep(r: &SweepRequest, scenario: &Path, out: &Path) -> Result<u8, CliErr
     if let (Some(s), true) = (r.shard, points.is_empty()) {
         eprintln!("warning: shard {s} holds no points (the sweep has {total})");
     }
-    let jobs = r.jobs.unwrap_or_else(default_jobs).max(1);
-    let rows = run_sweep(scenario, &spec, &points, jobs, !r.quiet)?;
+    let jobs = r
+        .jobs
+        .unwrap_or_else(|| if exec.realtime { 1 } else { default_jobs() })
+        .max(1);
+    let rows = run_sweep(scenario, &spec, &exec, &points, jobs, !r.quiet)?;
     let axes = spec.axes();
     let files = write_outputs(out, &rows, &axes).map_err(CliError::Failed)?;
     if let Some(shard) = r.shard {
         let bytes = std::fs::read(scenario)
             .map_err(|e| CliError::Failed(format!("cannot read {}: {e}", scenario.display())))?;
-        let definition = SweepDefinition::new(&spec, &bytes);
+        let definition = SweepDefinition::new(&spec, &exec, &bytes);
         ShardMeta::new(scenario, definition, shard, total)
             .write(out)
             .map_err(CliError::Failed)?;
     }
-    report(r.quiet, &rows, &files, out);
+    report(r.quiet, &rows, &axes, &files, out);
     Ok(0)
 }
 
@@ -185,7 +254,7 @@ fn merge_command(m: &MergeArgs) -> Result<u8, CliError> {
     }
     let axes: &[AxisDef] = &definition.axes;
     let files = write_outputs(&out, &rows, axes).map_err(CliError::Failed)?;
-    report(m.quiet, &rows, &files, &out);
+    report(m.quiet, &rows, axes, &files, &out);
     Ok(0)
 }
 
@@ -203,9 +272,13 @@ fn same_dir(a: &Path, b: &Path) -> bool {
     }
 }
 
-fn report(quiet: bool, rows: &[Row], files: &[String], out: &Path) {
+fn report(quiet: bool, rows: &[Row], axes: &[AxisDef], files: &[String], out: &Path) {
     if !quiet {
-        print!("{}", table(rows));
-        println!("\nwrote {} into {}", files.join(", "), out.display());
+        print!("{}", table(rows, axes));
+        println!(
+            "\none line per point over its seeds; every run is a row of runs.csv\nwrote {} into {}",
+            files.join(", "),
+            out.display()
+        );
     }
 }

@@ -7,7 +7,7 @@
 /// The one declaration of the fault fields. Each line: its doc (one line, also `run --help`),
 /// its name (scenario key, `run` flag, [`super::FaultSpec`] field), its type, and
 /// its sweep axis: `sweep COLUMN, column: WHEN, plot: WHEN` or `sweep COLUMN | "ALIAS", ...`
-/// (the sweep flag is `--COLUMN` with `-` for `_`, `--ALIAS` an old name kept; COLUMN names the `runs.csv` column and the plot `all-in-vs-COLUMN.svg`;
+/// (the sweep flag is `--COLUMN` with `-` for `_`, `--ALIAS` an old name kept; COLUMN names the `runs.csv` column and the plots (`strict-success-vs-COLUMN.svg`, ...);
 /// WHEN is `Always` or `Swept`, i.e. when more than one value is swept) or `no sweep`.
 ///
 /// Called with a macro path and a context token tree, it calls that macro with the context
@@ -45,8 +45,8 @@ macro_rules! fault_field_list {
             #[doc = "Fault: what a message overtaken by a newer one does: drop-stale or deliver."]
             reorder: $crate::scenario::Reorder => [sweep reorder, column: Swept, plot: Never];
             #[doc = "Fault (realtime): extra wall-clock delay before a command may be applied, in ms."]
-            // Realtime only: sweeps run lockstep, where it changes nothing.
-            extra_delay_ms: f64 => [no sweep];
+            // Realtime only: a sweep refuses it unless `--mode realtime` (lockstep ignores it).
+            extra_delay_ms: f64 => [sweep extra_delay_ms, column: Swept, plot: Swept];
             #[doc = "Fault: probability that a command is dropped."]
             drop: f64 => [sweep drop, column: Always, plot: Swept];
             #[doc = "Fault: correlation of consecutive command drops, 0 to 1 (exclusive)."]

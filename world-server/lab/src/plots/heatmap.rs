@@ -13,8 +13,10 @@ const HIGH: (f64, f64, f64) = (8.0, 48.0, 107.0);
 const CELL_W: f64 = 86.0;
 const CELL_H: f64 = 42.0;
 const LEFT: f64 = 110.0;
-/// The top margin with a one-line subtitle; each further line adds [`LINE`].
-const TOP: f64 = 78.0;
+/// The top margin with a one-line subtitle (the y axis's name on its own line above the
+/// column labels, so a long name with its unit never runs into them); each further
+/// subtitle line adds [`LINE`].
+const TOP: f64 = 93.0;
 const LINE: f64 = 15.0;
 const BOTTOM: f64 = 56.0;
 const RIGHT: f64 = 24.0;
@@ -81,6 +83,7 @@ impl Heatmap {
             .lines()
             .map(|l| l.chars().count() as f64 * 6.0)
             .fold(self.title.chars().count() as f64 * 9.0, f64::max)
+            .max(self.y_label.chars().count() as f64 * 7.5)
             + 20.0;
         let width = (LEFT + CELL_W * nc as f64 + RIGHT).max(text_w).ceil();
         let height = top + CELL_H * nr as f64 + BOTTOM;
@@ -141,7 +144,7 @@ impl Heatmap {
         let _ = writeln!(
             s,
             r#"<text x="8" y="{}" font-size="12" font-weight="bold">{}</text>"#,
-            top - 8.0,
+            top - 8.0 - LINE,
             escape(&self.y_label)
         );
         for (c, label) in self.columns.iter().enumerate() {

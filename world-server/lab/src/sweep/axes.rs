@@ -175,6 +175,73 @@ impl SweepSpec {
     }
 }
 
+/// What an axis's values count, read from its column's name (`_ticks`, `_ms`) or known
+/// meaning: what its labels say after the name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    Ticks,
+    Ms,
+    Metres,
+    Probability,
+    /// A correlation, a choice, a count: the name says it all.
+    Plain,
+}
+
+impl Unit {
+    pub fn of(column: &str) -> Self {
+        match column {
+            c if c.ends_with("_ticks") => Unit::Ticks,
+            c if c.ends_with("_ms") => Unit::Ms,
+            "noise" | "sensing_range" => Unit::Metres,
+            c if c.ends_with("_correlation") => Unit::Plain,
+            c if c == "drop"
+                || c.ends_with("_loss")
+                || c.ends_with("_miss")
+                || c.contains("_ge_") =>
+            {
+                Unit::Probability
+            }
+            _ => Unit::Plain,
+        }
+    }
+}
+
+/// An axis's name with its unit, for a plot's axis or a table's header: a tick axis also
+/// says how long a tick is (`dt`, when known), so delays read in seconds too.
+pub fn axis_title(column: &str, dt: Option<f64>) -> String {
+    match (Unit::of(column), dt) {
+        (Unit::Ticks, Some(dt)) => format!("{column} (ticks; 1 tick = {} s)", seconds(dt)),
+        (Unit::Ticks, None) => format!("{column} (ticks)"),
+        (Unit::Ms, _) => format!("{column} (ms)"),
+        (Unit::Metres, _) => format!("{column} (m)"),
+        (Unit::Probability, _) => format!("{column} (probability)"),
+        (Unit::Plain, _) => column.to_string(),
+    }
+}
+
+/// One value of an axis with its unit: ticks as ticks and seconds (`20 (0.2 s)`), ms and
+/// metres with theirs, anything else as written.
+pub fn value_label(column: &str, value: &str, dt: Option<f64>) -> String {
+    let number = value.parse::<f64>().ok();
+    match (Unit::of(column), number, dt) {
+        (Unit::Ticks, Some(v), Some(dt)) => format!("{value} ({} s)", seconds(v * dt)),
+        (Unit::Ms, Some(_), _) => format!("{value} ms"),
+        (Unit::Metres, Some(_), _) => format!("{value} m"),
+        _ => value.to_string(),
+    }
+}
+
+/// Seconds written without float noise (`7 * 0.01` is `0.07`).
+fn seconds(s: f64) -> String {
+    let t = format!("{s:.9}");
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    if t.is_empty() || t == "-0" {
+        "0".into()
+    } else {
+        t.to_string()
+    }
+}
+
 fn labels(vs: &[Variant]) -> Vec<String> {
     vs.iter().map(Variant::label).collect()
 }
@@ -237,6 +304,31 @@ mod tests {
         );
     }
 
+    /// Every axis names its unit; tick values say their seconds.
+    #[test]
+    fn axes_and_values_carry_their_units() {
+        let dt = Some(0.01);
+        assert_eq!(
+            axis_title("sensing_delay_ticks", dt),
+            "sensing_delay_ticks (ticks; 1 tick = 0.01 s)"
+        );
+        assert_eq!(
+            axis_title("control_period_ticks", None),
+            "control_period_ticks (ticks)"
+        );
+        assert_eq!(axis_title("extra_delay_ms", dt), "extra_delay_ms (ms)");
+        assert_eq!(axis_title("noise", dt), "noise (m)");
+        assert_eq!(axis_title("drop", dt), "drop (probability)");
+        assert_eq!(axis_title("command_ge_p", dt), "command_ge_p (probability)");
+        assert_eq!(axis_title("drop_correlation", dt), "drop_correlation");
+        assert_eq!(value_label("sensing_delay_ticks", "7", dt), "7 (0.07 s)");
+        assert_eq!(value_label("sensing_delay_ticks", "0", dt), "0 (0 s)");
+        assert_eq!(value_label("sensing_delay_ticks", "100", dt), "100 (1 s)");
+        assert_eq!(value_label("command_delay_ms", "50", dt), "50 ms");
+        assert_eq!(value_label("sensing_range", "4", dt), "4 m");
+        assert_eq!(value_label("reorder", "deliver", dt), "deliver");
+    }
+
     #[test]
     fn every_sweepable_fault_is_an_axis_with_its_column() {
         let columns: Vec<String> = SweepSpec::default()
@@ -262,6 +354,7 @@ mod tests {
                 "command_delay_correlation",
                 "command_delay_distribution",
                 "reorder",
+                "extra_delay_ms",
                 "drop",
                 "drop_correlation",
                 "command_ge_p",

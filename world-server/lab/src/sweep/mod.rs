@@ -1,21 +1,29 @@
 //! `world-server sweep`: one scenario over controllers, seeds, faults and sensing ranges
-//! (every combination, `lab/sweep_axes.rs`), in-process and lockstep, several runs at once;
-//! `runs.csv` with one row per run, SVG plots (`lab/sweep_plots.rs`) and a table. A shard
-//! (`lab/shard.rs`) runs a slice of the points; its rows merge back into the same outputs.
+//! (every combination, `axes.rs`), in-process and lockstep by default, or realtime and with
+//! agent processes ([`Execution`]), several runs at once; `runs.csv` with one row per run,
+//! `cells.csv` and the end table with one line per point over its seeds (`points.rs`), and
+//! SVG plots chosen by what varies (`plots.rs`). A shard (`shard.rs`) runs a slice of the
+//! points; its rows merge back into the same outputs.
 
 pub mod axes;
 pub mod plots;
+pub mod points;
 pub mod shard;
 
 use crate::benchmark::run_in_process;
 use crate::sweep::axes::{AxisDef, SweepSpec, swept_cells};
-use crate::sweep::plots::{consensus_plot, share_by, share_plot};
+use crate::sweep::plots::{Metric, consensus_plot};
+use crate::sweep::points::{Conditions, cells_csv, points};
+use rendezvous_engine::run::summary::RunSummary;
+use rendezvous_engine::run::{Agents, RunPlan, Silent, Timing, run};
 use rendezvous_engine::scenario::{Scenario, ScenarioError};
 use rendezvous_engine::sim::classify::Outcome;
+use rendezvous_engine::transport::ProcessOptions;
 use serde_json::Value;
+use shared_types::services::RunId;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 /// What stops a sweep or a merge: a scenario or point that cannot run, or shard folders
@@ -26,6 +34,58 @@ pub enum SweepError {
     Scenario(#[from] ScenarioError),
     #[error("{0}")]
     Refused(String),
+    /// A run that could not be made (agents that did not start): exit 1.
+    #[error("{0}")]
+    Run(String),
+}
+
+/// How a sweep's runs are made. The default, lockstep with the agents inside the server, is
+/// deterministic; `realtime` paces ticks by the wall clock (what `--extra-delay-ms` needs),
+/// and `agent_bin` starts one agent process per robot over iceoryx2, as `run --agents
+/// process` does.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Execution {
+    pub realtime: bool,
+    /// The agent program of process agents; `None`: agents inside the server.
+    pub agent_bin: Option<PathBuf>,
+}
+
+impl Execution {
+    /// What the shard definition records of it (empty for the default, so that the hash of
+    /// a lockstep in-process sweep stays what it was).
+    pub fn fixed(&self) -> String {
+        match (self.realtime, &self.agent_bin) {
+            (false, None) => String::new(),
+            (rt, bin) => format!(
+                "; mode {}, agents {}",
+                if rt { "realtime" } else { "lockstep" },
+                if bin.is_some() {
+                    "process"
+                } else {
+                    "in-process"
+                }
+            ),
+        }
+    }
+
+    /// Runs point `k`'s scenario.
+    fn run(&self, sc: &Scenario, k: usize) -> Result<RunSummary, String> {
+        if *self == Execution::default() {
+            return Ok(run_in_process(sc));
+        }
+        let mut plan = RunPlan::in_process(sc.clone());
+        plan.timing = if self.realtime {
+            Timing::Realtime
+        } else {
+            Timing::Lockstep
+        };
+        if let Some(bin) = &self.agent_bin {
+            // Unique among live processes: this server's pid and the point.
+            let id = RunId::parse(&format!("sw-{:x}-{k:x}", std::process::id()))?;
+            plan.agents = Agents::process(ProcessOptions::new(id, bin.clone(), sc.robot_count()));
+        }
+        run(&plan, &mut Silent).map_err(|e| e.to_string())
+    }
 }
 
 /// Parses `1..20` (inclusive) or `1,2,7`.
@@ -57,11 +117,12 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
 /// unsharded sweep and a merge of shards read the very same values).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RowStats {
-    /// The benchmark's success: every robot in and settled, no contact.
-    pub success: bool,
+    /// Strict success, the benchmarks' and the study's one definition: the run's outcome is
+    /// [`Outcome::Success`] (every robot in and settled, no contact).
+    pub strict_success: bool,
     pub all_reached: bool,
     pub settled: bool,
-    /// Robot-obstacle and robot-robot collision ticks.
+    /// Robot-obstacle and robot-robot contact events (`collisions.*`).
     pub contacts: u64,
     pub times: RowTimes,
 }
@@ -76,6 +137,11 @@ pub struct RowTimes {
 }
 
 impl RowStats {
+    /// Any contact, robot-robot or robot-obstacle (the study's `contact`).
+    pub fn contact(&self) -> bool {
+        self.contacts > 0
+    }
+
     fn from_cells(cells: &BTreeMap<String, String>) -> Result<Self, String> {
         let text = |k: &str| {
             cells
@@ -95,7 +161,7 @@ impl RowStats {
         let flag = |k: &str| text(k).and_then(|s| parse::<bool>(k, s));
         let count = |k: &str| text(k).and_then(|s| parse::<u64>(k, s));
         Ok(Self {
-            success: text("outcome")? == Outcome::Success.name(),
+            strict_success: text("outcome")? == Outcome::Success.name(),
             all_reached: flag("all_reached")?,
             settled: flag("settled")?,
             contacts: count("collisions.robot_obstacle")? + count("collisions.robot_robot")?,
@@ -150,22 +216,33 @@ impl Row {
 pub fn run_sweep(
     path: &Path,
     spec: &SweepSpec,
+    exec: &Execution,
     points: &[usize],
     jobs: usize,
     progress: bool,
 ) -> Result<Vec<Row>, SweepError> {
     let scenarios = points
         .iter()
-        .map(|&k| Scenario::load(path, &spec.overrides(k)))
+        .map(|&k| Scenario::load(path, &spec.overrides(k)).map(|sc| (k, sc)))
         .collect::<Result<Vec<_>, _>>()?;
-    let label = |sc: &Scenario| format!("{} seed {}", sc.controller.kind.name(), sc.seed);
-    let summaries = crate::pool::parallel_map(&scenarios, jobs, progress, label, run_in_process);
+    let label =
+        |(_, sc): &(usize, Scenario)| format!("{} seed {}", sc.controller.kind.name(), sc.seed);
+    let results = crate::pool::parallel_map(&scenarios, jobs, progress, label, |(k, sc)| {
+        exec.run(sc, *k)
+    });
     let axes = spec.axes();
     let columns = shown_columns(&axes);
     scenarios
         .iter()
-        .zip(summaries)
-        .map(|(sc, summary)| {
+        .zip(results)
+        .map(|((k, sc), summary)| {
+            let summary = summary.map_err(|e| {
+                SweepError::Run(format!(
+                    "point {k} ({} seed {}): {e}",
+                    sc.controller.kind.name(),
+                    sc.seed
+                ))
+            })?;
             let swept = swept_cells(sc)
                 .into_iter()
                 .filter(|(c, _)| columns.contains(c))
@@ -219,19 +296,26 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// `runs.csv`: the swept columns the axes show, then every summary field (the union over the
-/// rows, sorted).
+/// `runs.csv`: the swept columns the axes show, the outcomes the plots count ([`Metric`]:
+/// `strict_success`, `all_in`, `contact`), then every summary field (the union over the rows,
+/// sorted).
 pub fn csv(axes: &[AxisDef], rows: &[Row]) -> String {
     // The swept columns come first; the summary's own `controller` and `seed` say the same.
+    // The outcome columns are written from each row's stats (a merge reads them back in
+    // its cells, and writes them again from the stats).
+    let judged: Vec<&str> = Metric::ALL.iter().map(|m| m.column()).collect();
     let mut keys: Vec<&String> = rows
         .iter()
         .flat_map(|r| r.cells.keys())
-        .filter(|k| *k != "controller" && *k != "seed")
+        .filter(|k| *k != "controller" && *k != "seed" && !judged.contains(&k.as_str()))
         .collect();
     keys.sort();
     keys.dedup();
     let columns = shown_columns(axes);
     let mut s = columns.join(",");
+    for k in &judged {
+        let _ = write!(s, ",{k}");
+    }
     for k in &keys {
         let _ = write!(s, ",{k}");
     }
@@ -239,6 +323,9 @@ pub fn csv(axes: &[AxisDef], rows: &[Row]) -> String {
     for r in rows {
         let values: Vec<&str> = columns.iter().map(|c| r.value(c).unwrap_or("")).collect();
         s.push_str(&values.join(","));
+        for m in Metric::ALL {
+            let _ = write!(s, ",{}", m.of(&r.stats));
+        }
         for k in &keys {
             let _ = write!(s, ",{}", r.cells.get(*k).map_or("", String::as_str));
         }
@@ -255,56 +342,157 @@ pub fn shown_columns(axes: &[AxisDef]) -> Vec<&str> {
         .collect()
 }
 
-/// Writes `runs.csv` and the plots into `dir`; returns the files written.
+/// The controllers of `rows`, in order of first appearance.
+fn controllers(rows: &[Row]) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for r in rows {
+        if !v.iter().any(|c| c == r.controller()) {
+            v.push(r.controller().to_string());
+        }
+    }
+    v
+}
+
+/// Writes `runs.csv`, `cells.csv` and the plots into `dir`; returns the files written.
 pub fn write_outputs(dir: &Path, rows: &[Row], axes: &[AxisDef]) -> Result<Vec<String>, String> {
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut files = vec!["runs.csv".to_string()];
-    std::fs::write(dir.join("runs.csv"), csv(axes, rows)).map_err(|e| e.to_string())?;
-    for a in axes.iter().filter(|a| a.has_plot()) {
-        let file = format!("all-in-vs-{}.svg", a.column);
-        share_plot(&share_by(rows, &a.column), &a.column, &dir.join(&file))?;
-        files.push(file);
+    let write = |name: &str, text: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))
+    };
+    let cond = Conditions::of(rows);
+    write("runs.csv", csv(axes, rows))?;
+    write("cells.csv", cells_csv(&points(rows, axes), &cond))?;
+    let mut files = vec!["runs.csv".to_string(), "cells.csv".to_string()];
+    for plot in plots::select(axes, &controllers(rows)) {
+        plots::draw(&plot, rows, axes, &cond, dir)?;
+        files.push(plot.file());
     }
-    consensus_plot(rows, &dir.join("time-to-consensus.svg"))?;
+    consensus_plot(rows, &cond, &dir.join("time-to-consensus.svg"))?;
     files.push("time-to-consensus.svg".into());
     Ok(files)
 }
 
-/// The table printed at the end, per controller: successful runs ([`RowStats::success`]), runs with
-/// every robot in (settled or not), settled runs, contacts and the median settle time.
-pub fn table(rows: &[Row]) -> String {
-    /// Per controller: successes, runs, all in, settled, contacts, settle times.
-    type Tally = (usize, usize, usize, usize, u64, Vec<f64>);
-    let mut by: BTreeMap<&str, Tally> = BTreeMap::new();
-    for r in rows {
-        let e = by.entry(r.controller()).or_default();
-        e.0 += r.stats.success as usize;
-        e.1 += 1;
-        e.2 += r.stats.all_reached as usize;
-        e.3 += r.stats.settled as usize;
-        e.4 += r.stats.contacts;
-        e.5.extend(r.stats.times.to_settle);
-    }
-    let mut s = String::from(
-        "| controller | runs | success (in, settled, no contact) | all robots in | settled | contacts | median time to settle |\n|---|---|---|---|---|---|---|\n",
-    );
-    for (c, (ok, n, all_in, settled, contacts, mut settle)) in by {
-        settle.sort_by(f64::total_cmp);
-        let median = settle
-            .get(settle.len() / 2)
-            .map_or("-".into(), |t| format!("{t:.1} s"));
-        let _ = writeln!(
-            s,
-            "| {c} | {n} | {ok} ({:.0}%) | {all_in} | {settled} | {contacts} | {median} |",
-            100.0 * ok as f64 / n as f64
-        );
-    }
-    s
+/// The table printed at the end: the run conditions, then one line per point (controller
+/// and the values of the varying axes, in their units) over its seeds: strict success
+/// ([`RowStats::strict_success`]), every robot in, contact, contact events and the median
+/// settle time; every run is a row of `runs.csv`.
+pub fn table(rows: &[Row], axes: &[AxisDef]) -> String {
+    points::table(&points(rows, axes), &Conditions::of(rows))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A row as `runs.csv` would hold it: swept `controller`, `seed`, `noise`.
+    pub(crate) fn row(controller: &str, seed: u64, noise: &str, outcome: &str) -> Row {
+        let mut cells: BTreeMap<String, String> = [
+            ("scenario", "fig7"),
+            ("dt", "0.01"),
+            ("mode", "lockstep"),
+            ("agents", "in-process"),
+            ("outcome", outcome),
+            ("settled", "false"),
+            ("time_to_settle", ""),
+            ("time_to_consensus", "12.5"),
+            ("sim_time", "20"),
+            ("collisions.robot_robot", "0"),
+            ("collisions.robot_obstacle", "0"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+        let arrived = outcome == "success" || outcome == "not-settled" || outcome == "contact";
+        cells.insert("all_reached".into(), arrived.to_string());
+        if outcome == "contact" {
+            cells.insert("collisions.robot_robot".into(), "3".into());
+        }
+        if outcome == "success" {
+            cells.insert("settled".into(), "true".into());
+            cells.insert("time_to_settle".into(), "15".into());
+        }
+        let swept = [
+            ("controller", controller.to_string()),
+            ("seed", seed.to_string()),
+            ("noise", noise.to_string()),
+        ]
+        .into_iter()
+        .map(|(c, v)| (c.to_string(), v))
+        .collect();
+        Row::new(swept, cells).unwrap()
+    }
+
+    pub(crate) fn axes() -> Vec<AxisDef> {
+        let spec = SweepSpec {
+            seeds: vec![1, 2],
+            faults: crate::sweep::axes::FaultAxes {
+                noise: vec![0.0, 0.1],
+                ..Default::default()
+            },
+            ..SweepSpec::default()
+        };
+        spec.axes()
+            .into_iter()
+            .filter(|a| ["controller", "seed", "noise"].contains(&a.column.as_str()))
+            .collect()
+    }
+
+    /// `strict_success`, `all_in` and `contact` are columns of their own after the swept
+    /// ones: strict success is the outcome `success` only, a run in with contact is all in
+    /// and contact but no strict success; a merge reading the file back writes it the same.
+    #[test]
+    fn runs_csv_has_the_outcome_columns() {
+        let rows = vec![
+            row("robust-nsb", 1, "0", "success"),
+            row("robust-nsb", 2, "0", "contact"),
+            row("robust-nsb", 1, "0.1", "not-settled"),
+            row("robust-nsb", 2, "0.1", "deadlock"),
+        ];
+        let text = csv(&axes(), &rows);
+        let lines: Vec<Vec<&str>> = text.lines().map(|l| l.split(',').collect()).collect();
+        assert_eq!(
+            lines[0][..6],
+            [
+                "controller",
+                "seed",
+                "noise",
+                "strict_success",
+                "all_in",
+                "contact"
+            ]
+        );
+        assert_eq!(lines[0].iter().filter(|c| **c == "all_in").count(), 1);
+        let judged: Vec<&[&str]> = lines[1..].iter().map(|l| &l[3..6]).collect();
+        assert_eq!(
+            judged,
+            [
+                ["true", "true", "false"],
+                ["false", "true", "true"],
+                ["false", "true", "false"],
+                ["false", "false", "false"],
+            ]
+        );
+        // Read back as a merge does: every cell after the swept columns, outcomes included.
+        let header = &lines[0];
+        let again: Vec<Row> = lines[1..]
+            .iter()
+            .map(|l| {
+                let swept = header[..3]
+                    .iter()
+                    .zip(&l[..3])
+                    .map(|(c, v)| (c.to_string(), v.to_string()))
+                    .collect();
+                let cells = header[3..]
+                    .iter()
+                    .zip(&l[3..])
+                    .map(|(c, v)| (c.to_string(), v.to_string()))
+                    .collect();
+                Row::new(swept, cells).unwrap()
+            })
+            .collect();
+        assert_eq!(csv(&axes(), &again), text);
+    }
 
     #[test]
     fn seeds() {

@@ -5,7 +5,7 @@
 //! the unsharded order.
 
 use crate::sweep::axes::{AxisDef, SweepSpec};
-use crate::sweep::{Row, SweepError, shown_columns};
+use crate::sweep::{Execution, Row, SweepError, shown_columns};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -63,17 +63,18 @@ impl Shard {
 pub struct SweepDefinition {
     /// FNV-1a 64 of the scenario file's bytes (a shard elsewhere reads its own copy).
     pub scenario_digest: String,
-    /// The settings every run shares (`--duration`, ...), as the code prints them.
+    /// The settings every run shares (`--duration`, ..., and `--mode`/`--agents` when not
+    /// lockstep in-process), as the code prints them.
     pub fixed: String,
     /// Every axis in expansion order, with its values.
     pub axes: Vec<AxisDef>,
 }
 
 impl SweepDefinition {
-    pub fn new(spec: &SweepSpec, scenario_bytes: &[u8]) -> Self {
+    pub fn new(spec: &SweepSpec, exec: &Execution, scenario_bytes: &[u8]) -> Self {
         Self {
             scenario_digest: format!("fnv1a64:{:016x}", fnv1a64(scenario_bytes)),
-            fixed: format!("{:?}", spec.base),
+            fixed: format!("{:?}{}", spec.base, exec.fixed()),
             axes: spec.axes(),
         }
     }
