@@ -275,6 +275,7 @@ fn a_realtime_process_sweep_runs_and_says_it_is_wall_clock() {
     assert!(points.iter().all(|p| p[mode] == "realtime"), "{cells}");
     let svg = read(&out.join("strict-success-vs-extra_delay_ms.svg"));
     assert!(svg.contains("extra_delay_ms (ms)"));
+    assert!(svg.contains("realtime: wall clock, not reproducible"));
     // A wall-clock axis in lockstep would change nothing: refused.
     let o = output(tool("world-server").args([
         "sweep",

@@ -214,7 +214,12 @@ fn lines(metric: Metric, axis: &str, rows: &[Row], cond: &Conditions) -> Lines {
         .collect();
     Lines {
         title: format!("{} vs {axis}", metric.title()),
-        x_label: format!("{}; {}", axis_title(axis, cond.dt), cond.short()),
+        x_label: format!(
+            "{}; {}{}",
+            axis_title(axis, cond.dt),
+            cond.short(),
+            cond.wall_clock_tag()
+        ),
         x: Lines::fit_x(&series),
         series,
         markers: true,
@@ -303,7 +308,11 @@ pub fn consensus_plot(rows: &[Row], cond: &Conditions, path: &Path) -> Result<()
         .collect();
     Lines {
         title: "Time to consensus (share of runs done by then)".into(),
-        x_label: format!("simulated seconds; {}", cond.short()),
+        x_label: format!(
+            "simulated seconds; {}{}",
+            cond.short(),
+            cond.wall_clock_tag()
+        ),
         x: (0.0, t_max),
         series,
         markers: false,

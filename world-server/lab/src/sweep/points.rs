@@ -60,6 +60,15 @@ impl Conditions {
         }
     }
 
+    /// What a line chart's axis adds for realtime runs (nothing for deterministic ones).
+    pub fn wall_clock_tag(&self) -> &'static str {
+        if self.wall_clock() {
+            "; realtime: wall clock, not reproducible"
+        } else {
+            ""
+        }
+    }
+
     /// One line: scenario, seeds, run length, dt, mode.
     pub fn describe(&self) -> String {
         format!("{}; {}", self.short(), self.mode_words())
@@ -136,17 +145,20 @@ pub struct Point {
     pub median_time_to_consensus: Option<f64>,
 }
 
+/// A point: its controller and the varying columns' values.
+type PointKey = (String, Vec<(String, String)>);
+
 /// Every point, in the order of the rows (the sweep's expansion order).
 pub fn points(rows: &[Row], axes: &[AxisDef]) -> Vec<Point> {
     let columns = varying(axes);
-    let key = |r: &Row| -> (String, Vec<(String, String)>) {
+    let key = |r: &Row| -> PointKey {
         let values = columns
             .iter()
             .map(|c| (c.clone(), r.value(c).unwrap_or("").to_string()))
             .collect();
         (r.controller().to_string(), values)
     };
-    let mut groups: Vec<((String, Vec<(String, String)>), Vec<&Row>)> = Vec::new();
+    let mut groups: Vec<(PointKey, Vec<&Row>)> = Vec::new();
     for r in rows {
         let k = key(r);
         match groups.iter_mut().find(|(g, _)| *g == k) {
