@@ -289,6 +289,69 @@ fn a_realtime_process_sweep_runs_and_says_it_is_wall_clock() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--mode realtime"));
 }
 
+/// A lockstep sweep with agent processes gives the in-process sweep's trajectories, and a
+/// sweep refuses external agents and `--agent-bin` without agent processes (exit 2).
+#[test]
+fn a_lockstep_process_sweep_equals_the_in_process_one() {
+    let dir = Scratch::new("sweep-lockstep-process");
+    let digests = |agents: &str| {
+        let out = dir.path(agents);
+        succeed(tool("world-server").args([
+            "sweep",
+            scenario_path("fig7-modified-swarm").to_str().unwrap(),
+            "--controllers",
+            "robust-nsb",
+            "--seeds",
+            "1..2",
+            "--duration",
+            "3",
+            "--agents",
+            agents,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        let csv = read(&out.join("runs.csv"));
+        let (header, rows) = table_of(&csv);
+        let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+        let seen: Vec<(String, String)> = rows
+            .iter()
+            .map(|r| {
+                (
+                    r[col("agents")].to_string(),
+                    r[col("trajectory_digest")].to_string(),
+                )
+            })
+            .collect();
+        seen
+    };
+    let process = digests("process");
+    let in_process = digests("in-process");
+    assert!(process.iter().all(|(a, _)| a == "process"), "{process:?}");
+    assert!(in_process.iter().all(|(a, _)| a == "in-process"));
+    let d = |v: &[(String, String)]| v.iter().map(|(_, d)| d.clone()).collect::<Vec<_>>();
+    assert_eq!(d(&process), d(&in_process), "the same trajectories");
+    for (flags, says) in [
+        (&["--agents", "external"][..], "not external"),
+        (&["--agent-bin", "/bin/true"][..], "--agents process"),
+    ] {
+        let o = output(
+            tool("world-server")
+                .args([
+                    "sweep",
+                    scenario_path("fig7-modified-swarm").to_str().unwrap(),
+                    "--out",
+                    dir.path("bad").to_str().unwrap(),
+                ])
+                .args(flags),
+        );
+        assert_eq!(o.status.code(), Some(2), "{flags:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{flags:?}: {err}");
+    }
+    assert!(!dir.path("bad").exists(), "nothing ran");
+}
+
 /// Splits a CSV line, keeping quoted fields (which may hold commas) whole.
 fn split(line: &str) -> Vec<&str> {
     let mut out = Vec::new();
