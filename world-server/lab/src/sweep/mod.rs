@@ -6,24 +6,21 @@
 //! points; its rows merge back into the same outputs.
 
 pub mod axes;
+pub mod execution;
 pub mod plots;
 pub mod points;
 pub mod shard;
 
-use crate::benchmark::run_in_process;
 use crate::sweep::axes::{AxisDef, SweepSpec, swept_cells};
+pub use crate::sweep::execution::Execution;
 use crate::sweep::plots::{Metric, consensus_plot};
 use crate::sweep::points::{Conditions, cells_csv, points};
-use rendezvous_engine::run::summary::RunSummary;
-use rendezvous_engine::run::{Agents, RunPlan, Silent, Timing, run};
 use rendezvous_engine::scenario::{Scenario, ScenarioError};
 use rendezvous_engine::sim::classify::Outcome;
-use rendezvous_engine::transport::ProcessOptions;
 use serde_json::Value;
-use shared_types::services::RunId;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::str::FromStr;
 
 /// What stops a sweep or a merge: a scenario or point that cannot run, or shard folders
@@ -37,55 +34,6 @@ pub enum SweepError {
     /// A run that could not be made (agents that did not start): exit 1.
     #[error("{0}")]
     Run(String),
-}
-
-/// How a sweep's runs are made. The default, lockstep with the agents inside the server, is
-/// deterministic; `realtime` paces ticks by the wall clock (what `--extra-delay-ms` needs),
-/// and `agent_bin` starts one agent process per robot over iceoryx2, as `run --agents
-/// process` does.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Execution {
-    pub realtime: bool,
-    /// The agent program of process agents; `None`: agents inside the server.
-    pub agent_bin: Option<PathBuf>,
-}
-
-impl Execution {
-    /// What the shard definition records of it (empty for the default, so that the hash of
-    /// a lockstep in-process sweep stays what it was).
-    pub fn fixed(&self) -> String {
-        match (self.realtime, &self.agent_bin) {
-            (false, None) => String::new(),
-            (rt, bin) => format!(
-                "; mode {}, agents {}",
-                if rt { "realtime" } else { "lockstep" },
-                if bin.is_some() {
-                    "process"
-                } else {
-                    "in-process"
-                }
-            ),
-        }
-    }
-
-    /// Runs point `k`'s scenario.
-    fn run(&self, sc: &Scenario, k: usize) -> Result<RunSummary, String> {
-        if *self == Execution::default() {
-            return Ok(run_in_process(sc));
-        }
-        let mut plan = RunPlan::in_process(sc.clone());
-        plan.timing = if self.realtime {
-            Timing::Realtime
-        } else {
-            Timing::Lockstep
-        };
-        if let Some(bin) = &self.agent_bin {
-            // Unique among live processes: this server's pid and the point.
-            let id = RunId::parse(&format!("sw-{:x}-{k:x}", std::process::id()))?;
-            plan.agents = Agents::process(ProcessOptions::new(id, bin.clone(), sc.robot_count()));
-        }
-        run(&plan, &mut Silent).map_err(|e| e.to_string())
-    }
 }
 
 /// Parses `1..20` (inclusive) or `1,2,7`.
