@@ -18,8 +18,8 @@
 //!    `k_fw / 2 * R(circulation) r` lets the robot pass instead of crawling behind it. Off
 //!    within `4 d` of the goal, where robots gather.
 //! 5. **Yield on the wall** (modes 2-3): a robot slows its follow-wall speed down behind a
-//!    robot ahead of it along the wall, instead of pushing into it along the tangent (the
-//!    repulsion is projected onto the tangent there and can be too weak).
+//!    robot ahead of it along the wall that moves on, instead of pushing into it along the
+//!    tangent (the repulsion is projected onto the tangent there and can be too weak).
 //! 6. **Bodies first on the wall**: a robot closer than `0.75 d` is avoided in full, not only
 //!    along the tangent; in a cup's inner corner the tangent projection can leave two
 //!    followers nothing to separate them with.
@@ -28,7 +28,8 @@
 //!    `4 d`): the goal velocity is summed with the repulsions instead of projected into the
 //!    nearest robot's null space. The projection leaves a tangential goal component that keeps
 //!    a crowd circling for ever; the sum is the gradient of one potential shared by the swarm,
-//!    so the crowd settles (docs/settling.md).
+//!    so the crowd settles (docs/settling.md). The same behind robots at rest towards the
+//!    goal, however far out the crowd reaches (docs/controllers.md, rule 8).
 //! 9. **A barrier certificate last** (every mode): the velocity of rules 1-8 goes through
 //!    the safety filter of `cbf` (Wang, Ames & Egerstedt 2017), with robot centres kept
 //!    `0.6 d` apart and `0.35 d` from the sensed obstacle point, so the filter leaves the law
