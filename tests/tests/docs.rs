@@ -226,6 +226,10 @@ fn scenario_format_names_every_key_the_parser_accepts() {
         "[[faults.robot]]".into(),
         format!("{base}[[faults.robot]]\nid = 0\n{unknown}\n"),
     ));
+    cases.push((
+        "[[faults.schedule]]".into(),
+        format!("{base}[[faults.schedule]]\nfor_s = 1.0\ndrop = 0.5\n{unknown}\n"),
+    ));
 
     let doc = read("docs/scenario-format.md");
     let mut undocumented = BTreeSet::new();

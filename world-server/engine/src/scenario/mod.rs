@@ -6,6 +6,7 @@
 mod error;
 pub(crate) mod fault_fields;
 mod fault_kinds;
+mod fault_schedule;
 mod fault_spec;
 mod placement;
 pub mod raw;
@@ -15,6 +16,7 @@ mod value;
 
 pub use error::ScenarioError;
 pub use fault_kinds::{DelayDistribution, LossChain, OnCommandLoss, Reorder};
+pub use fault_schedule::{FaultSchedule, ScheduledDrop};
 pub use fault_spec::FaultSpec;
 pub use placement::MAX_TRIES_PER_ROBOT;
 pub use raw::RawScenario;
@@ -63,6 +65,8 @@ pub struct Scenario {
     pub faults: Vec<FaultSpec>,
     /// The `[faults]` defaults, as given (for the summary and the recording).
     pub fault_defaults: FaultSpec,
+    /// `[[faults.schedule]]`: faults that change during the run, by tick.
+    pub fault_schedule: FaultSchedule,
 }
 
 fault_fields::with_fault_fields! {

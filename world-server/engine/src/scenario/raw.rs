@@ -137,7 +137,21 @@ with_fault_fields! {
         pub sensing_range: Option<f64>,
         #[serde(default)]
         pub robot: Vec<RawRobotFaults>,
+        /// `[[faults.schedule]]`: windows of extra command drop during the run.
+        #[serde(default)]
+        pub schedule: Vec<RawScheduledFault>,
     }
+}
+
+/// One `[[faults.schedule]]` entry as written: every robot's commands are dropped with
+/// probability `drop` for `for_s` simulated seconds from `from_s`, again every `every_s`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScheduledFault {
+    pub from_s: Option<f64>,
+    pub for_s: f64,
+    pub every_s: Option<f64>,
+    pub drop: f64,
 }
 
 with_fault_fields! {

@@ -4,10 +4,14 @@ use super::FaultSpec;
 use super::error::Locator;
 use super::fault_fields::RawFaultFields;
 use super::raw::{
-    ObstacleKind, RawController, RawFaults, RawObstacle, RawRobots, RawScenario, RawWorld,
+    ObstacleKind, RawController, RawFaults, RawObstacle, RawRobots, RawScenario, RawScheduledFault,
+    RawWorld,
 };
 use super::spacing::Spacing;
-use super::{MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, placement};
+use super::{
+    FaultSchedule, MAX_ROBOTS, Overrides, RobotSpec, Scenario, ScenarioError, ScheduledDrop,
+    placement,
+};
 use crate::geometry::packing_reach_radius;
 use crate::geometry::{ObstacleMap, ObstacleSpec};
 use shared_types::{Circulation, ControllerKind, ControllerParams, DEFAULT_GAMMA, Point2};
@@ -163,9 +167,11 @@ pub(super) fn validate(mut raw: RawScenario, loc: &Locator<'_>, ov: &Overrides) 
             dt,
         },
     )?;
+    let fault_schedule = schedule(&c, raw.faults.as_ref(), dt)?;
     Ok(Scenario {
         faults,
         fault_defaults,
+        fault_schedule,
         name: raw.name,
         description: raw.description,
         source: loc.file.to_path_buf(),
@@ -925,6 +931,61 @@ fn faults(
         )?;
     }
     Ok((defaults, per))
+}
+
+/// `[[faults.schedule]]` in ticks of `dt`: each window at least one tick long, repeating
+/// no more often than it lasts (windows of one entry never overlap), `drop` a probability.
+fn schedule(c: &Checker<'_, '_>, raw: Option<&RawFaults>, dt: f64) -> R<FaultSchedule> {
+    let entries = raw.map_or(&[][..], |f| &f.schedule[..]);
+    let window = |k: usize, w: &RawScheduledFault| -> R<ScheduledDrop> {
+        let at = |name: &str| format!("faults.schedule[{k}].{name}");
+        let from_s = w.from_s.unwrap_or(0.0);
+        if !(from_s.is_finite() && (0.0..=MAX_DURATION).contains(&from_s)) {
+            return Err(c.err(
+                &at("from_s"),
+                format!("must be a number from 0 to {MAX_DURATION:e} s, got {from_s}"),
+            ));
+        }
+        let for_s = c.positive_at_most(&at("for_s"), w.for_s, MAX_DURATION)?;
+        let ticks = |s: f64| (s / dt).round() as u64;
+        if ticks(for_s) == 0 {
+            return Err(c.err(
+                &at("for_s"),
+                format!("must last at least one tick (dt {dt} s), got {for_s} s"),
+            ));
+        }
+        let every_ticks = match w.every_s {
+            Some(e) => {
+                let e = c.positive_at_most(&at("every_s"), e, MAX_DURATION)?;
+                if ticks(e) < ticks(for_s) {
+                    return Err(c.err(
+                        &at("every_s"),
+                        format!("must be at least for_s ({for_s} s), got {e} s"),
+                    ));
+                }
+                Some(ticks(e))
+            }
+            None => None,
+        };
+        if !(0.0..=1.0).contains(&w.drop) {
+            return Err(c.err(
+                &at("drop"),
+                format!("is a probability: 0 to 1, got {}", w.drop),
+            ));
+        }
+        Ok(ScheduledDrop {
+            from_tick: ticks(from_s),
+            for_ticks: ticks(for_s),
+            every_ticks,
+            drop: w.drop,
+        })
+    };
+    entries
+        .iter()
+        .enumerate()
+        .map(|(k, w)| window(k, w))
+        .collect::<R<Vec<_>>>()
+        .map(FaultSchedule)
 }
 
 fn names<'a>(it: impl Iterator<Item = &'a str>) -> String {

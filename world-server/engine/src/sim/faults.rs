@@ -10,7 +10,7 @@
 use super::channel::Channel;
 use super::fault_models::{DelayProcess, LossProcess};
 use crate::rng::SplitMix64;
-use crate::scenario::OnCommandLoss;
+use crate::scenario::{FaultSchedule, OnCommandLoss};
 use shared_types::{MAX_NEIGHBOURS, Point2, Sensing};
 
 pub use crate::scenario::FaultSpec;
@@ -21,6 +21,7 @@ const SENSING_DELAY_STREAM: u64 = 0x7364_656c_6179_0000;
 const COMMAND_DELAY_STREAM: u64 = 0x6364_656c_6179_0000;
 const SENSING_LOSS_STREAM: u64 = 0x736c_6f73_7300_0000;
 const MISS_STREAM: u64 = 0x6d69_7373_0000_0000;
+const SCHEDULE_STREAM: u64 = 0x7363_6865_6400_0000;
 
 /// A robot's sensing link when its sensing is jittered or lost.
 struct SensingLink {
@@ -93,10 +94,17 @@ impl CommandLink {
         }
     }
 
-    /// The velocity to move with at `tick`; counts a lost command in `dropped`.
-    fn apply(&mut self, tick: u64, v: Option<Point2>, dropped: &mut u64) -> Option<Point2> {
+    /// The velocity to move with at `tick`; counts a lost command in `dropped`. `scheduled`:
+    /// the fault schedule lost this one (the link's own loss is drawn all the same).
+    fn apply(
+        &mut self,
+        tick: u64,
+        v: Option<Point2>,
+        scheduled: bool,
+        dropped: &mut u64,
+    ) -> Option<Point2> {
         let delay = self.delay.next_ticks();
-        let lost = self.loss.as_mut().is_some_and(LossProcess::lost);
+        let lost = self.loss.as_mut().is_some_and(LossProcess::lost) | scheduled;
         if lost && v.is_some() {
             *dropped += 1;
         }
@@ -154,6 +162,9 @@ pub struct Injector {
     command_links: Vec<Option<CommandLink>>,
     holds: Vec<Option<ControlHold>>,
     misses: Vec<SplitMix64>,
+    /// `[[faults.schedule]]`, with one stream per robot for its drops (no draws without it).
+    schedule: FaultSchedule,
+    scheduled: Vec<SplitMix64>,
     pub dropped: Vec<u64>,
     active: bool,
 }
@@ -161,8 +172,13 @@ pub struct Injector {
 impl Injector {
     /// `dt`: the tick length, for the `hold-last` watchdog.
     pub fn new(specs: Vec<FaultSpec>, seed: u64, dt: f64) -> Self {
+        Self::scheduled(specs, FaultSchedule::default(), seed, dt)
+    }
+
+    /// [`Self::new`] with faults that change during the run (`[[faults.schedule]]`).
+    pub fn scheduled(specs: Vec<FaultSpec>, schedule: FaultSchedule, seed: u64, dt: f64) -> Self {
         let n = specs.len();
-        let active = specs.iter().any(|s| !s.is_none());
+        let active = specs.iter().any(|s| !s.is_none()) || !schedule.is_empty();
         // Ring depths: one slot more than the longest delay.
         let depth = |delay: fn(&FaultSpec) -> u32| {
             specs.iter().map(|s| delay(s) as usize).max().unwrap_or(0) + 1
@@ -214,6 +230,14 @@ impl Injector {
             misses: (0..n as u64)
                 .map(|i| SplitMix64::stream(seed, MISS_STREAM ^ i))
                 .collect(),
+            scheduled: if schedule.is_empty() {
+                Vec::new()
+            } else {
+                (0..n as u64)
+                    .map(|i| SplitMix64::stream(seed, SCHEDULE_STREAM ^ i))
+                    .collect()
+            },
+            schedule,
             dropped: vec![0; n],
             specs,
             active,
@@ -265,8 +289,9 @@ impl Injector {
     }
 
     /// The velocity robot `i` moves with at `tick`, given what its command says now: held
-    /// between decisions ([`ControlHold`]), dropped with the robot's drop probability and
-    /// delayed by its command delay. `None`: the robot holds still this tick.
+    /// between decisions ([`ControlHold`]), dropped with the robot's drop probability (and
+    /// the schedule's, [`Self::scheduled_loss`]) and delayed by its command delay. `None`:
+    /// the robot holds still this tick.
     pub fn command(&mut self, i: usize, tick: u64, v: Option<Point2>) -> Option<Point2> {
         if !self.active {
             return v;
@@ -275,14 +300,15 @@ impl Injector {
             Some(hold) => hold.sample(tick, v),
             None => v,
         };
+        let scheduled = self.scheduled_loss(i, tick);
         if let Some(link) = &mut self.command_links[i] {
-            return link.apply(tick, v, &mut self.dropped[i]);
+            return link.apply(tick, v, scheduled, &mut self.dropped[i]);
         }
         let spec = self.specs[i];
         // One draw per tick whatever happens, so streams stay aligned across variants.
         let draw = self.drops[i].next_f64();
         let v = match v {
-            Some(_) if draw < spec.drop => {
+            Some(_) if draw < spec.drop || scheduled => {
                 self.dropped[i] += 1;
                 None
             }
@@ -295,6 +321,19 @@ impl Injector {
             return None;
         }
         self.pending[((tick - delay) % depth) as usize][i]
+    }
+}
+
+impl Injector {
+    /// Whether the fault schedule drops robot `i`'s command of `tick`: one draw of the
+    /// robot's schedule stream every tick, inside a window or not, so where the windows lie
+    /// changes no other draw; no draw at all without a schedule (runs without one are drawn
+    /// as before).
+    fn scheduled_loss(&mut self, i: usize, tick: u64) -> bool {
+        let Some(rng) = self.scheduled.get_mut(i) else {
+            return false;
+        };
+        rng.next_f64() < self.schedule.drop_at(tick)
     }
 }
 
@@ -584,5 +623,44 @@ mod tests {
         let kept = seen as f64 / (4 * ticks) as f64;
         assert!((kept - 0.75).abs() < 0.01, "{kept}");
         assert!((obstacle as f64 / ticks as f64 - 0.9).abs() < 0.01);
+    }
+
+    /// `[[faults.schedule]]` with `drop = 0.5` for 100 ticks every 1,000: about half the
+    /// commands inside the windows are dropped and none outside, on the plain path and on
+    /// the channel path (`hold-last`), every drop counted; no schedule draws nothing.
+    #[test]
+    fn a_scheduled_window_drops_at_its_rate_inside_and_never_outside() {
+        use crate::scenario::ScheduledDrop;
+        let schedule = FaultSchedule(vec![ScheduledDrop {
+            from_tick: 500,
+            for_ticks: 100,
+            every_ticks: Some(1000),
+            drop: 0.5,
+        }]);
+        for base in [
+            FaultSpec::default(),
+            spec(|s| s.on_command_loss = OnCommandLoss::HoldLast),
+        ] {
+            let mut inj = Injector::scheduled(vec![base], schedule.clone(), 7, 0.01);
+            let (mut inside, mut lost_inside, mut lost_outside) = (0u64, 0u64, 0u64);
+            for t in 0..20_000u64 {
+                let before = inj.dropped[0];
+                inj.command(0, t, Some(Point2::new(1.0, 0.0)));
+                let lost = inj.dropped[0] - before;
+                if schedule.drop_at(t) > 0.0 {
+                    inside += 1;
+                    lost_inside += lost;
+                } else {
+                    lost_outside += lost;
+                }
+            }
+            assert_eq!(inside, 2000, "20 windows of 100 ticks");
+            let rate = lost_inside as f64 / inside as f64;
+            assert!((rate - 0.5).abs() < 0.04, "{base:?}: {rate}");
+            assert_eq!(lost_outside, 0, "{base:?}");
+            assert_eq!(inj.dropped[0], lost_inside);
+        }
+        let plain = Injector::new(vec![FaultSpec::default()], 7, 0.01);
+        assert!(!plain.active() && plain.scheduled.is_empty());
     }
 }

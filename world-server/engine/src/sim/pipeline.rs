@@ -76,7 +76,12 @@ impl<'s> Simulation<'s> {
                 scenario.rendezvous,
                 scenario.reach_radius,
             ),
-            faults: Injector::new(scenario.faults.clone(), scenario.seed, scenario.dt),
+            faults: Injector::scheduled(
+                scenario.faults.clone(),
+                scenario.fault_schedule.clone(),
+                scenario.seed,
+                scenario.dt,
+            ),
             realtime: realtime.then(|| RealtimeClock::new(n, scenario.dt)),
             sensed: positions.clone(),
             world: WorldState::new(positions),
