@@ -205,7 +205,7 @@ pub struct ProcessRecording {
     /// Set once the recorder is found gone before the end of the run.
     died: Option<std::process::ExitStatus>,
     // Dropped last.
-    _node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+    node: iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
 }
 
 /// Writes `run.json`, the world a recorder attaching to `run` is told about.
@@ -338,7 +338,7 @@ impl ProcessRecording {
             frames: 0,
             last_check: Instant::now(),
             died: None,
-            _node: node,
+            node,
         }
     }
 
@@ -353,6 +353,7 @@ impl ProcessRecording {
         if let Ok(Some(status)) = c.try_wait() {
             self.child = None;
             self.died = Some(status);
+            self.let_go_of_dead_recorder();
             eprintln!(
                 "error: the recorder died ({status}) at frame {}; the simulation goes on. Partial recording: {}; recover it with `recorder salvage {} OUT.mcap`",
                 self.frames,
@@ -360,6 +361,17 @@ impl ProcessRecording {
                 self.partial().display()
             );
         }
+    }
+
+    /// Removes the dead recorder's node from the frame service, so the frames queued for it
+    /// are given back: left in place, its queue ([`recorder::live::frame_buffer`], up to
+    /// 32 MiB of shared memory) fills with frames nobody reads and holds them to the end of
+    /// the run (the soak measured the server's memory and `/dev/shm` growing by that much).
+    fn let_go_of_dead_recorder(&mut self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+        let _ = iceoryx2::port::update_connections::UpdateConnections::update_connections(
+            &self.publisher,
+        );
     }
 
     /// The file a dead recorder left: its part file, or the target if it got renamed.
