@@ -8,6 +8,7 @@ mod outcome_observers;
 mod pacing;
 pub mod plan;
 pub mod reported;
+mod staleness;
 pub mod summary;
 
 use crate::record::{FrameSink, InProcessRecording, ProcessRecording, Tee, world_info};
@@ -18,7 +19,7 @@ use crate::sim::{Simulation, StepError};
 use crate::transport::run_dir::RunDir;
 use crate::transport::{AgentLink, LinkError};
 use frames::FrameRecorder;
-use observe::{AgentCounts, Observers, ProgressObserver, Staleness};
+use observe::{AgentCounts, Observers, ProgressObserver};
 use outcome_observers::{ContactObserver, SettlingObserver};
 use pacing::Pacer;
 use recorder::RecordOptions;
@@ -26,6 +27,7 @@ use recorder::WorldInfo;
 use recorder::ws::{FinalState, LiveReport, LiveServeError, LiveServer};
 use shared_types::AgentConfig;
 use shared_types::services::RunId;
+use staleness::Staleness;
 use std::collections::BTreeMap;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
@@ -294,7 +296,7 @@ fn observers<'a>(
     o.add(SettlingObserver::new(scenario, plan.stop_when));
     o.add(ContactObserver::new(scenario));
     if !plan.lockstep() {
-        o.add(Staleness::new(n, scenario.ticks()));
+        o.add(Staleness::new(n));
     }
     if let Some(sink) = sink {
         o.add_in(FrameRecorder::new(sink, n), Stage::Record);

@@ -7,7 +7,7 @@
 //! the run early (`--stop-when`) answers `wants_stop`, asked before every step.
 
 use super::RunError;
-use super::summary::{RunSummary, StalenessSummary, latency};
+use super::summary::RunSummary;
 use crate::sim::TickView;
 use crate::sim::digest::Digest;
 use crate::sim::stages::{Stage, StageTimes};
@@ -118,63 +118,6 @@ impl Observer for AgentCounts {
             r.agent_down = *d;
             r.agent_restarts = *u;
         }
-    }
-}
-
-/// Realtime: how old each applied command was, per robot.
-pub struct Staleness {
-    ticks: Vec<Vec<u32>>,
-    us: Vec<Vec<f32>>,
-}
-
-impl Staleness {
-    pub fn new(n: usize, ticks: u64) -> Self {
-        let cap = (ticks as usize).min(1 << 20);
-        Self {
-            ticks: (0..n).map(|_| Vec::with_capacity(cap)).collect(),
-            us: (0..n).map(|_| Vec::with_capacity(cap)).collect(),
-        }
-    }
-
-    fn summary<'a>(
-        ticks: impl Iterator<Item = &'a u32>,
-        us: impl Iterator<Item = &'a f32>,
-    ) -> StalenessSummary {
-        let mut t: Vec<f64> = ticks.map(|&v| v as f64).collect();
-        let mut u: Vec<f64> = us.map(|&v| v as f64).collect();
-        let mean_ticks = if t.is_empty() {
-            0.0
-        } else {
-            t.iter().sum::<f64>() / t.len() as f64
-        };
-        StalenessSummary {
-            samples: t.len() as u64,
-            mean_ticks,
-            ticks: latency(&mut t),
-            us: latency(&mut u),
-        }
-    }
-}
-
-impl Observer for Staleness {
-    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
-        for (i, step) in view.robots.iter().enumerate() {
-            if let Some((ticks, us)) = step.staleness {
-                self.ticks[i].push(ticks.min(u32::MAX as u64) as u32);
-                self.us[i].push(us as f32);
-            }
-        }
-        Ok(())
-    }
-
-    fn summarise(&self, s: &mut RunSummary) {
-        for (i, r) in s.per_robot.iter_mut().enumerate() {
-            r.staleness = Some(Self::summary(self.ticks[i].iter(), self.us[i].iter()));
-        }
-        s.staleness = Some(Self::summary(
-            self.ticks.iter().flatten(),
-            self.us.iter().flatten(),
-        ));
     }
 }
 

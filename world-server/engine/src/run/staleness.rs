@@ -1,0 +1,210 @@
+//! Realtime: how old each applied command was, per robot, in fixed histograms.
+//!
+//! The ages go into per-robot histograms of fixed size (about 2.4 KB a robot), not a list
+//! of every sample: a list grew by 8 bytes per robot and tick, 200 KB/s at 256 robots and
+//! 100 Hz, which the soak (`world-server soak`) measured as the server's memory growing
+//! without end. Buckets: exact up to 16, then 8 per power of two, so a quantile is within
+//! 6.25% of the sample it stands for (ages in ticks below 16 exactly); max and mean exact.
+
+use super::RunError;
+use super::observe::{Observer, WallClock};
+use super::summary::{Latency, RunSummary, StalenessSummary};
+use crate::sim::TickView;
+
+/// Sub-buckets per power of two (as bits): 8.
+const SUB_BITS: u32 = 3;
+const SUB: usize = 1 << SUB_BITS;
+/// Values up to 2^40 (ticks, or nanoseconds up to 18 minutes); larger ones land in the last
+/// bucket (their max is still exact).
+const TOP_BIT: usize = 40;
+const BUCKETS: usize = (TOP_BIT - SUB_BITS as usize + 1) * SUB;
+
+/// The bucket of `v`: exact below [`SUB`] * 2, then [`SUB`] buckets per power of two.
+fn bucket(v: u64) -> usize {
+    if v < SUB as u64 {
+        return v as usize;
+    }
+    let octave = 63 - v.leading_zeros();
+    let shift = octave - SUB_BITS;
+    let sub = ((v >> shift) as usize) & (SUB - 1);
+    ((shift as usize + 1) * SUB + sub).min(BUCKETS - 1)
+}
+
+/// The value bucket `b` stands for: itself where buckets are one wide, else its midpoint.
+fn value(b: usize) -> f64 {
+    if b < SUB {
+        return b as f64;
+    }
+    let shift = (b / SUB - 1) as i32;
+    let low = ((SUB + b % SUB) as f64) * 2f64.powi(shift);
+    let width = 2f64.powi(shift);
+    if width <= 1.0 { low } else { low + width / 2.0 }
+}
+
+/// One figure's histogram: counts per bucket, with the exact sum and max.
+#[derive(Clone)]
+struct Histogram {
+    counts: Box<[u32; BUCKETS]>,
+    samples: u64,
+    sum: f64,
+    max: u64,
+}
+
+impl Histogram {
+    fn new() -> Self {
+        Self {
+            counts: Box::new([0; BUCKETS]),
+            samples: 0,
+            sum: 0.0,
+            max: 0,
+        }
+    }
+
+    fn record(&mut self, v: u64) {
+        let c = &mut self.counts[bucket(v)];
+        *c = c.saturating_add(1);
+        self.samples += 1;
+        self.sum += v as f64;
+        self.max = self.max.max(v);
+    }
+}
+
+/// Several histograms read as one (a robot's, or every robot's for the run).
+struct Merged<'a>(Vec<&'a Histogram>);
+
+impl Merged<'_> {
+    fn samples(&self) -> u64 {
+        self.0.iter().map(|h| h.samples).sum()
+    }
+
+    fn max(&self) -> u64 {
+        self.0.iter().map(|h| h.max).max().unwrap_or(0)
+    }
+
+    /// The `q` quantile: the value of the bucket holding the sample of rank `ceil(q n)`, at
+    /// most the maximum.
+    fn quantile(&self, q: f64) -> f64 {
+        let n = self.samples();
+        if n == 0 {
+            return 0.0;
+        }
+        let rank = ((q * n as f64).ceil() as u64).clamp(1, n);
+        let mut seen = 0u64;
+        for b in 0..BUCKETS {
+            seen += self.0.iter().map(|h| u64::from(h.counts[b])).sum::<u64>();
+            if seen >= rank {
+                return value(b).min(self.max() as f64);
+            }
+        }
+        self.max() as f64
+    }
+
+    /// p50, p99 and max, each divided by `unit`.
+    fn latency(&self, unit: f64) -> Latency {
+        Latency {
+            p50: self.quantile(0.5) / unit,
+            p99: self.quantile(0.99) / unit,
+            max: self.max() as f64 / unit,
+        }
+    }
+}
+
+/// Realtime: how old each applied command was, per robot: in ticks, and the wall time from
+/// its sensing to its application (kept in nanoseconds, reported in microseconds).
+pub struct Staleness {
+    ticks: Vec<Histogram>,
+    ns: Vec<Histogram>,
+}
+
+impl Staleness {
+    pub fn new(n: usize) -> Self {
+        Self {
+            ticks: vec![Histogram::new(); n],
+            ns: vec![Histogram::new(); n],
+        }
+    }
+
+    fn summary(ticks: Merged<'_>, ns: Merged<'_>) -> StalenessSummary {
+        let samples = ticks.samples();
+        let sum: f64 = ticks.0.iter().map(|h| h.sum).sum();
+        StalenessSummary {
+            samples,
+            mean_ticks: if samples == 0 {
+                0.0
+            } else {
+                sum / samples as f64
+            },
+            ticks: ticks.latency(1.0),
+            us: ns.latency(1e3),
+        }
+    }
+}
+
+impl Observer for Staleness {
+    fn observe(&mut self, view: &TickView<'_>, _: &WallClock) -> Result<(), RunError> {
+        for (i, step) in view.robots.iter().enumerate() {
+            if let Some((ticks, us)) = step.staleness {
+                self.ticks[i].record(ticks);
+                self.ns[i].record((us.max(0.0) * 1e3) as u64);
+            }
+        }
+        Ok(())
+    }
+
+    fn summarise(&self, s: &mut RunSummary) {
+        for (i, r) in s.per_robot.iter_mut().enumerate() {
+            r.staleness = Some(Self::summary(
+                Merged(vec![&self.ticks[i]]),
+                Merged(vec![&self.ns[i]]),
+            ));
+        }
+        s.staleness = Some(Self::summary(
+            Merged(self.ticks.iter().collect()),
+            Merged(self.ns.iter().collect()),
+        ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ages_below_sixteen_are_exact_and_larger_ones_within_a_sixteenth() {
+        for v in 0..16u64 {
+            assert_eq!(value(bucket(v)), v as f64, "{v}");
+        }
+        for v in [17u64, 100, 1_000, 12_345, 1 << 30, 999_999_999] {
+            let got = value(bucket(v));
+            assert!((got - v as f64).abs() <= v as f64 / 16.0, "{v}: {got}");
+        }
+        assert_eq!(
+            bucket(u64::MAX),
+            BUCKETS - 1,
+            "beyond 2^40: the last bucket"
+        );
+    }
+
+    /// The quantiles of a known set: 98 ages of 1 tick, one of 2 and one of 40; merged
+    /// histograms read as one; no sample reads as zeros.
+    #[test]
+    fn quantiles_max_and_mean_from_the_histograms() {
+        let mut a = Histogram::new();
+        let mut b = Histogram::new();
+        for _ in 0..49 {
+            a.record(1);
+            b.record(1);
+        }
+        a.record(2);
+        b.record(40);
+        let both = Merged(vec![&a, &b]);
+        assert_eq!(both.samples(), 100);
+        let l = both.latency(1.0);
+        assert_eq!((l.p50, l.p99, l.max), (1.0, 2.0, 40.0));
+        let s = Staleness::summary(Merged(vec![&a, &b]), Merged(vec![&a]));
+        assert!((s.mean_ticks - 140.0 / 100.0).abs() < 1e-12);
+        let empty = Histogram::new();
+        let e = Staleness::summary(Merged(vec![&empty]), Merged(vec![&empty]));
+        assert_eq!((e.samples, e.mean_ticks, e.ticks.p99), (0, 0.0, 0.0));
+    }
+}
