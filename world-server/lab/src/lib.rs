@@ -3,12 +3,13 @@
 //! on a folder of maps or on map families), [`sweep`] (fault and parameter sweeps, their
 //! axes, plots and shards), [`perf`] (`world-server bench`: the engine against a bare
 //! iceoryx2 floor, and the Zenoh rows), [`study`] (`world-server study robustness`: each
-//! controller over sensing delay x command loss, resumable). [`plots`] draws the heatmaps
+//! controller over sensing delay x command loss, resumable), [`soak`] (`world-server soak`:
+//! one long realtime run under repeated faults, checked for leaks and losses). [`plots`] draws the heatmaps
 //! the study (and sweeps) share; [`netns`] makes network-namespace pairs (the bench's
 //! veth row and the Zenoh tests); [`pool`] runs work items on a few threads.
 //!
 //! Layout, top to bottom (a module uses only those below it; `tests/tests/layers.rs` checks
-//! it): `perf`, `study`, `sweep` > `benchmark` > `maps`, `netns`, `plots`, `pool`.
+//! it): `soak` > `perf`, `study`, `sweep` > `benchmark` > `maps`, `netns`, `plots`, `pool`.
 
 pub mod benchmark;
 pub mod maps;
@@ -16,6 +17,7 @@ pub mod netns;
 pub mod perf;
 pub mod plots;
 pub mod pool;
+pub mod soak;
 pub mod study;
 pub mod sweep;
 

@@ -89,6 +89,14 @@ pub enum Command {
         #[command(flatten)]
         realtime: BenchRealtimeArgs,
     },
+    /// A long realtime run under repeated faults, checked for leaks and losses: agent
+    /// processes killed and restarted, the recorder killed once, bursts of command drop;
+    /// the server's and recorder's memory and open files and the run's shared memory
+    /// sampled from /proc and /dev/shm. Prints a table; exit 1 when a check fails.
+    ///
+    /// The defaults are the 20-minute soak (256 agents); `--duration 60 --agents 32` is
+    /// the short one CI runs.
+    Soak(super::soak::SoakArgs),
     /// The agent of the bench's bare iceoryx2 floor (started by `bench`, not by hand).
     #[command(hide = true)]
     FloorAgent {

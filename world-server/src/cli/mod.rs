@@ -5,6 +5,7 @@ mod maps_dir;
 mod plan;
 mod printable;
 pub(crate) mod report;
+pub mod soak;
 mod study;
 pub mod sweep;
 
@@ -50,6 +51,7 @@ pub fn dispatch(args: Args) -> Result<u8, CliError> {
             rendezvous_lab::perf::floor_agent::main(&floor, agents, index).map_err(CliError::Failed)
         }
         Command::Sweep(c) => sweep::sweep_command(&c),
+        Command::Soak(a) => soak::soak(&a),
         Command::Study(c) => study::study(&c),
         Command::Compare(b) => match &b.dir {
             Some(dir) => benchmark(dir, &b),
