@@ -23,6 +23,7 @@ mod tasks;
 #[cfg(feature = "process")]
 pub mod transports;
 mod vector;
+pub mod zenoh_config;
 #[cfg(feature = "zenoh")]
 pub mod zenoh_link;
 

@@ -242,6 +242,8 @@ pub struct Joining<'a> {
     /// Set by SIGINT or SIGTERM sent to the agent.
     pub stop: Arc<AtomicBool>,
     pub brain: Brain,
+    /// Zenoh: TLS, credentials and `--zenoh-config` (empty for iceoryx2).
+    pub zenoh: &'a crate::zenoh_config::ClientSecurity,
 }
 
 /// One transport as an agent process joins over it.

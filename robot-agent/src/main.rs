@@ -3,8 +3,10 @@
 use clap::Parser;
 use robot_agent::runtime::{AgentExit, Brain};
 use robot_agent::transports::{self, Joining};
+use robot_agent::zenoh_config::ClientSecurity;
 use shared_types::sched::{self, RtRequest};
 use shared_types::services::RunId;
+use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -38,11 +40,35 @@ struct Args {
     /// Run the agent in SCHED_FIFO at this priority (1-99); a refusal is a warning.
     #[arg(long)]
     rt_priority: Option<u8>,
-    /// Join over Zenoh from any host: the server's endpoint, tcp/HOST:PORT (its `world-server
-    /// run --transport zenoh --listen`). Without it the agent joins over iceoryx2 on this host.
-    /// Needs a build with the cargo feature `zenoh`.
-    #[arg(long, value_name = "tcp/HOST:PORT")]
+    /// Join over Zenoh from any host: the server's endpoint, tcp/HOST:PORT or tls/HOST:PORT
+    /// (its `world-server run --transport zenoh --listen`). Without it the agent joins over
+    /// iceoryx2 on this host. Needs a build with the cargo feature `zenoh`.
+    #[arg(long, value_name = "tcp|tls/HOST:PORT")]
     connect: Option<String>,
+    /// Zenoh TLS: the CA certificate (PEM) that signed the server's certificate; the server's
+    /// certificate must name the HOST of --connect.
+    #[arg(long, value_name = "FILE")]
+    tls_ca: Option<PathBuf>,
+    /// Zenoh mutual TLS: this agent's certificate (PEM), signed by the CA the server trusts
+    /// (its --tls-client-ca). Needs --tls-key.
+    #[arg(long, value_name = "FILE")]
+    tls_cert: Option<PathBuf>,
+    /// Zenoh mutual TLS: the private key (PEM) of --tls-cert.
+    #[arg(long, value_name = "FILE")]
+    tls_key: Option<PathBuf>,
+    /// Zenoh user/password authentication: the user name (the server's --zenoh-users lists
+    /// it). The password comes from --zenoh-password-file, else the environment variable
+    /// RENDEZVOUS_ZENOH_PASSWORD; never from the command line.
+    #[arg(long, value_name = "NAME")]
+    zenoh_user: Option<String>,
+    /// The password of --zenoh-user: this file's first line.
+    #[arg(long, value_name = "FILE")]
+    zenoh_password_file: Option<PathBuf>,
+    /// Zenoh's own JSON5 configuration, merged under the keys the agent sets itself (mode,
+    /// endpoints, scouting, and those of the flags above); a file that sets one of them
+    /// otherwise is refused (docs/zenoh.md).
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
     /// The transport to join over, as the server's `--transport` names it [default: zenoh
     /// with --connect, else iceoryx2].
     #[arg(long, value_parser = transports::value_parser())]
@@ -50,6 +76,52 @@ struct Args {
     /// Benchmarks only: answer every sensing at once with a zero command, no controller.
     #[arg(long, hide = true)]
     echo: bool,
+}
+
+/// The Zenoh flags, checked against `--connect` and each other, their files read: a bad
+/// one is refused before the agent tries to join.
+fn zenoh_security(args: &Args) -> Result<ClientSecurity, String> {
+    if args.zenoh_password_file.is_some() && args.zenoh_user.is_none() {
+        return Err("--zenoh-password-file needs --zenoh-user".into());
+    }
+    let password = match args.zenoh_user {
+        Some(_) => ClientSecurity::password_from(args.zenoh_password_file.as_deref())?,
+        None => None,
+    };
+    let security = ClientSecurity {
+        tls_ca: args.tls_ca.clone(),
+        tls_cert: args.tls_cert.clone(),
+        tls_key: args.tls_key.clone(),
+        user: args.zenoh_user.clone(),
+        password,
+        config: args.zenoh_config.clone(),
+    };
+    let zenoh_flag = [
+        ("--tls-ca", args.tls_ca.is_some()),
+        ("--tls-cert", args.tls_cert.is_some()),
+        ("--tls-key", args.tls_key.is_some()),
+        ("--zenoh-user", args.zenoh_user.is_some()),
+        ("--zenoh-password-file", args.zenoh_password_file.is_some()),
+        ("--zenoh-config", args.zenoh_config.is_some()),
+    ]
+    .into_iter()
+    .find(|(_, on)| *on);
+    match (&args.connect, zenoh_flag) {
+        (Some(c), _) => security.check(c)?,
+        (None, Some((flag, _))) => {
+            return Err(format!("{flag} is a Zenoh flag: it needs --connect"));
+        }
+        (None, None) => {}
+    }
+    if let Some(f) = &args.zenoh_config
+        && !f.is_file()
+    {
+        return Err(format!(
+            "--zenoh-config {}: not a readable file",
+            f.display()
+        ));
+    }
+    Ok(security)
 }
 
 fn main() -> ExitCode {
@@ -83,6 +155,13 @@ fn main() -> ExitCode {
     } else {
         Brain::Controller
     };
+    let security = match zenoh_security(&args) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("robot-agent: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let exit = transports::pick(args.transport.as_deref(), args.connect.is_some()).and_then(|t| {
         t.join(&Joining {
             run: &run,
@@ -91,6 +170,7 @@ fn main() -> ExitCode {
             join_timeout: timeout,
             stop,
             brain,
+            zenoh: &security,
         })
     });
     match exit {

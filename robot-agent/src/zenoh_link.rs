@@ -8,7 +8,8 @@
 //! server is gone.
 
 use crate::link::{self, AgentTransport, Next};
-use crate::link::{AgentError, AgentExit, Brain};
+use crate::link::{AgentError, AgentExit};
+use crate::zenoh_config::{self, ClientSecurity, Entry, json_string, scouting_off};
 use shared_types::services::RunId;
 use shared_types::wire::{self, keys};
 use shared_types::{AgentConfig, Command};
@@ -53,32 +54,32 @@ fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> AgentError
 }
 
 /// A client of `connect` only: no scouting, no gossip; it gives up on the server after
-/// `timeout` instead of retrying for ever.
-fn config(connect: &str, timeout: Duration) -> Result<zenoh::Config, AgentError> {
-    config_with(&[
-        ("mode", "\"client\"".to_string()),
-        ("connect/endpoints", format!("[\"{connect}\"]")),
-        ("connect/timeout_ms", timeout.as_millis().to_string()),
-        ("connect/exit_on_failure", "true".to_string()),
-        ("listen/endpoints", "[]".to_string()),
-    ])
-    .map_err(|(key, e)| zerr(format!("zenoh configuration {key}"))(e))
-}
-
-/// Zenoh's defaults with `entries` (key, JSON5 value) set, and scouting (multicast and
-/// gossip) off, so server and agents meet only at the endpoints given. The server's
-/// router uses it too. A refused entry comes back with its key.
-pub fn config_with(entries: &[(&str, String)]) -> Result<zenoh::Config, (String, zenoh::Error)> {
-    let mut c = zenoh::Config::default();
-    let scouting_off = [
-        ("scouting/multicast/enabled", "false".to_string()),
-        ("scouting/gossip/enabled", "false".to_string()),
+/// `timeout` instead of retrying for ever. TLS and credentials from `security`, over its
+/// `--zenoh-config` file if any.
+fn config(
+    connect: &str,
+    timeout: Duration,
+    security: &ClientSecurity,
+) -> Result<zenoh::Config, AgentError> {
+    const WHY: &str = "an agent is a client of its server's one endpoint";
+    let mut ours = vec![
+        Entry::new("mode", "\"client\"", WHY),
+        Entry::new(
+            "connect/endpoints",
+            format!("[{}]", json_string(connect)),
+            "--connect",
+        ),
+        Entry::new(
+            "connect/timeout_ms",
+            timeout.as_millis().to_string(),
+            "--join-timeout",
+        ),
+        Entry::new("connect/exit_on_failure", "true", WHY),
+        Entry::new("listen/endpoints", "[]", WHY),
     ];
-    for (key, value) in entries.iter().chain(scouting_off.iter()) {
-        c.insert_json5(key, value)
-            .map_err(|e| (key.to_string(), e))?;
-    }
-    Ok(c)
+    ours.extend(scouting_off());
+    ours.extend(security.entries());
+    zenoh_config::merged(security.config.as_deref(), &ours).map_err(AgentError::NoSuchRun)
 }
 
 fn forward(
@@ -103,11 +104,14 @@ impl ZenohLink {
         id: u32,
         timeout: Duration,
         stop: Arc<AtomicBool>,
+        security: &ClientSecurity,
     ) -> Result<Self, AgentError> {
         let run = run.as_str().to_string();
-        let session = zenoh::open(config(connect, timeout)?).wait().map_err(|e| {
-            AgentError::NoSuchRun(format!("cannot reach a server at {connect}: {e}"))
-        })?;
+        let session = zenoh::open(config(connect, timeout, security)?)
+            .wait()
+            .map_err(|e| {
+                AgentError::NoSuchRun(format!("cannot reach a server at {connect}: {e}"))
+            })?;
         let (tx, rx) = channel();
         let sensing = forward(
             &session,
@@ -265,24 +269,25 @@ impl link::AgentSide for Zenoh {
         true
     }
     fn join(&self, how: &link::Joining<'_>) -> Result<AgentExit, AgentError> {
-        let connect = how.connect.unwrap_or_default();
-        let stop = Arc::clone(&how.stop);
-        run_agent_zenoh(connect, how.run, how.id, how.join_timeout, stop, how.brain)
+        run_agent_zenoh(how)
     }
 }
 
-/// Runs robot `id` of run `run` against the server at `connect` (`tcp/HOST:PORT`) until it
-/// stops the agent, goes away, or `stop` is set.
-pub fn run_agent_zenoh(
-    connect: &str,
-    run: &RunId,
-    id: u32,
-    join_timeout: Duration,
-    stop: Arc<AtomicBool>,
-    brain: Brain,
-) -> Result<AgentExit, AgentError> {
-    let mut link = ZenohLink::open(connect, run, id, join_timeout, Arc::clone(&stop))?;
-    let exit = link::drive(&mut link, id, join_timeout, &stop, brain);
+/// Runs robot `how.id` of run `how.run` against the server at `how.connect`
+/// (`tcp/HOST:PORT` or `tls/HOST:PORT`) until it stops the agent, goes away, or `how.stop`
+/// is set.
+pub fn run_agent_zenoh(how: &link::Joining<'_>) -> Result<AgentExit, AgentError> {
+    let connect = how.connect.unwrap_or_default();
+    let (id, stop) = (how.id, Arc::clone(&how.stop));
+    let mut link = ZenohLink::open(
+        connect,
+        how.run,
+        id,
+        how.join_timeout,
+        Arc::clone(&stop),
+        how.zenoh,
+    )?;
+    let exit = link::drive(&mut link, id, how.join_timeout, &stop, how.brain);
     // Undeclare the token first: the server sees this agent leave at once.
     link.token.take();
     let _ = link.session.close().wait();

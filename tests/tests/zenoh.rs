@@ -128,7 +128,7 @@ fn zenoh_flags_are_checked_before_a_run() {
         ),
         (
             vec!["--transport", "zenoh", "--listen", "udp/1.2.3.4:5"],
-            "--listen must be a TCP endpoint",
+            "--listen must be a TCP or TLS endpoint",
         ),
         (
             vec!["--transport", "zenoh", "--agents", "in-process"],
@@ -143,7 +143,7 @@ fn zenoh_flags_are_checked_before_a_run() {
                 "--listen",
                 "tcp/0.0.0.0:7447",
             ],
-            "refusing to listen on tcp/0.0.0.0:7447: the Zenoh link has no TLS",
+            "refusing to listen on tcp/0.0.0.0:7447: a tcp/ endpoint without authentication",
         ),
         (
             vec!["--transport", "zenoh", "--listen", "tcp/10.77.0.1:7447"],

@@ -169,15 +169,18 @@ pub struct RunArgs {
     /// in-process].
     #[arg(long, value_parser = table::value_parser())]
     pub transport: Option<&'static dyn Transport>,
-    /// Zenoh: the endpoint to listen on, tcp/HOST:PORT [default: a free port on
-    /// 127.0.0.1 for spawned agents; required with --agents external].
-    #[arg(long, value_name = "tcp/HOST:PORT")]
+    /// Zenoh: the endpoint to listen on, tcp/HOST:PORT or tls/HOST:PORT [default: a free
+    /// port on 127.0.0.1 for spawned agents; required with --agents external].
+    #[arg(long, value_name = "tcp|tls/HOST:PORT")]
     pub listen: Option<String>,
-    /// Zenoh: allow --listen on an address other than loopback. The Zenoh link has no TLS
-    /// and no authentication: anyone who reaches the port can join as any robot, read
-    /// every robot's sensing and send commands (docs/zenoh.md, "Threat model").
+    /// Zenoh: allow a plain tcp/ --listen without authentication on an address other than
+    /// loopback: anyone who reaches the port can join as any robot, read every robot's
+    /// sensing and send commands (docs/zenoh.md, "Threat model"). Not needed for tls/ or
+    /// with --zenoh-users.
     #[arg(long)]
     pub insecure: bool,
+    #[command(flatten)]
+    pub zenoh: ZenohSecurityArgs,
     /// lockstep: every tick waits for every agent (deterministic); realtime: ticks follow the
     /// wall clock at 1/dt.
     #[arg(long, value_enum, default_value = "lockstep")]
@@ -225,6 +228,36 @@ pub struct RunArgs {
     pub threads: Option<usize>,
     #[command(flatten)]
     pub process: ProcessArgs,
+}
+
+/// `run`'s flags that guard a Zenoh listener (docs/zenoh.md, "TLS and authentication").
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct ZenohSecurityArgs {
+    /// Zenoh TLS (--listen tls/...): the server's certificate chain, PEM. It must name the
+    /// host agents connect to (a DNS name or IP address in its subjectAltName).
+    #[arg(long, value_name = "FILE")]
+    pub tls_cert: Option<PathBuf>,
+    /// Zenoh TLS: the private key of --tls-cert, PEM.
+    #[arg(long, value_name = "FILE")]
+    pub tls_key: Option<PathBuf>,
+    /// Zenoh mutual TLS: the CA certificate, PEM, that agents' certificates must chain to;
+    /// an agent without such a certificate is refused in the TLS handshake.
+    #[arg(long, value_name = "FILE")]
+    pub tls_client_ca: Option<PathBuf>,
+    /// Zenoh user/password authentication: a file of user:password lines (Zenoh's
+    /// dictionary file); an agent must give one of them (robot-agent --zenoh-user).
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_users: Option<PathBuf>,
+    /// Zenoh's own JSON5 configuration for the server's router, merged under the keys the
+    /// server sets itself (mode, endpoints, scouting, and those of the flags above); a file
+    /// that sets one of them otherwise is refused.
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Zenoh, spawned agents: each gets --zenoh-config FILE (Zenoh JSON5 with what they
+    /// need to join a tls/ or --zenoh-users server: the CA, their certificate and key,
+    /// user and password).
+    #[arg(long, value_name = "FILE")]
+    pub agent_zenoh_config: Option<PathBuf>,
 }
 
 /// `run`'s flags for agent processes.

@@ -3,7 +3,7 @@
 //! agent or recorder starts.
 
 use super::CliError;
-use super::args::{ProcessArgs, RunArgs};
+use super::args::{ProcessArgs, RunArgs, ZenohSecurityArgs};
 use recorder::RecordOptions;
 use rendezvous_engine::run::summary::RunController;
 use rendezvous_engine::run::{Agents, AgentsMode, LiveHold, LiveRequest, RecordRequest, RunPlan};
@@ -194,6 +194,12 @@ fn agents(
             table::names_where(|t| t.listens())
         )));
     }
+    if let Some(flag) = zenoh_flag_given(&args.zenoh).filter(|_| !transport.listens()) {
+        return Err(CliError::BadInput(format!(
+            "{flag} needs --transport {}",
+            table::names_where(|t| t.listens())
+        )));
+    }
     let external = mode == AgentsMode::External;
     let endpoints = match transport.listens() {
         true => Some(endpoints(args, external)?),
@@ -201,9 +207,22 @@ fn agents(
     };
     let process = match mode {
         AgentsMode::InProcess => None,
-        AgentsMode::Process => Some(process_plan(&args.process, n, args.quiet)?),
+        AgentsMode::Process => {
+            let mut p = process_plan(&args.process, n, args.quiet)?;
+            if let Some(e) = &endpoints {
+                spawned_agents_credentials(args, e, &mut p, n)?;
+            }
+            Some(p)
+        }
         AgentsMode::External => {
             refuse_spawn_flags(&args.process)?;
+            if args.zenoh.agent_zenoh_config.is_some() {
+                return Err(CliError::BadInput(
+                    "--agent-zenoh-config is for spawned agents; with --agents external the \
+                     server starts none (each agent takes robot-agent --zenoh-config)"
+                        .into(),
+                ));
+            }
             let listen = endpoints.as_ref().map_or("", |e| e.listen.as_str());
             Some(external_plan(args, n, listen)?)
         }
@@ -233,26 +252,93 @@ fn refuse_spawn_flags(p: &super::args::ProcessArgs) -> Result<(), CliError> {
     }
 }
 
-/// A listening transport's endpoints: `--listen` (checked, and refused beyond loopback
-/// unless `--insecure`), else for spawned agents a free port on loopback.
+/// A listening transport's endpoints: `--listen` (checked, its TLS and authentication
+/// flags and files too, and refused beyond loopback unless TLS, authentication or
+/// `--insecure`), else for spawned agents a free port on loopback.
 fn endpoints(args: &RunArgs, external: bool) -> Result<Endpoints, CliError> {
     let listen = match (&args.listen, external) {
         (Some(l), _) => l.clone(),
         (None, true) => {
             return Err(CliError::BadInput(
-                "--agents external needs --listen tcp/HOST:PORT (e.g. tcp/127.0.0.1:7447; another \
-                 host's address needs --insecure: the link has no TLS)"
+                "--agents external needs --listen tcp/HOST:PORT or tls/HOST:PORT (e.g. \
+                 tcp/127.0.0.1:7447; another host's address needs tls/ with --tls-cert and \
+                 --tls-key, or --zenoh-users, or --insecure)"
                     .into(),
             ));
         }
         (None, false) => zenoh::free_loopback_endpoint().map_err(CliError::Failed)?,
     };
     zenoh::check_endpoint("--listen", &listen).map_err(CliError::BadInput)?;
-    zenoh::check_exposure(&listen, args.insecure).map_err(CliError::BadInput)?;
+    let security = server_security(&args.zenoh);
+    security.check(&listen).map_err(CliError::BadInput)?;
+    let guard = security.guard(&listen).map_err(CliError::BadInput)?;
+    let warning =
+        zenoh::check_exposure(&listen, guard, args.insecure).map_err(CliError::BadInput)?;
+    if let Some(w) = warning {
+        eprintln!("{w}");
+    }
     Ok(Endpoints {
         connect: zenoh::local_connect(&listen),
         listen,
+        security,
     })
+}
+
+fn server_security(z: &ZenohSecurityArgs) -> zenoh::ServerSecurity {
+    zenoh::ServerSecurity {
+        tls_cert: z.tls_cert.clone(),
+        tls_key: z.tls_key.clone(),
+        tls_client_ca: z.tls_client_ca.clone(),
+        users: z.zenoh_users.clone(),
+        config: z.zenoh_config.clone(),
+    }
+}
+
+/// The first Zenoh security flag given, for the error when the transport does not listen.
+fn zenoh_flag_given(z: &ZenohSecurityArgs) -> Option<&'static str> {
+    [
+        ("--tls-cert", z.tls_cert.is_some()),
+        ("--tls-key", z.tls_key.is_some()),
+        ("--tls-client-ca", z.tls_client_ca.is_some()),
+        ("--zenoh-users", z.zenoh_users.is_some()),
+        ("--zenoh-config", z.zenoh_config.is_some()),
+        ("--agent-zenoh-config", z.agent_zenoh_config.is_some()),
+    ]
+    .into_iter()
+    .find_map(|(flag, on)| on.then_some(flag))
+}
+
+/// Spawned agents of a TLS or user/password server join with `--agent-zenoh-config`
+/// (appended to their command line); without it they could not, and the run is refused
+/// now rather than after the join timeout.
+fn spawned_agents_credentials(
+    args: &RunArgs,
+    e: &Endpoints,
+    p: &mut ProcessOptions,
+    n: usize,
+) -> Result<(), CliError> {
+    if let Some(f) = &args.zenoh.agent_zenoh_config {
+        if !f.is_file() {
+            return Err(CliError::BadInput(format!(
+                "--agent-zenoh-config {}: not a readable file",
+                f.display()
+            )));
+        }
+        p.agent_args
+            .extend(["--zenoh-config".to_string(), f.display().to_string()]);
+        return Ok(());
+    }
+    let guard = e.security.guard(&e.listen).map_err(CliError::BadInput)?;
+    let spawned = (0..n as u32).any(|k| !p.spawn_skip.contains(&k));
+    if spawned && (guard.tls || guard.usrpwd) {
+        return Err(CliError::BadInput(format!(
+            "the agents this server starts cannot join {} on their own: give them \
+             --agent-zenoh-config FILE (Zenoh JSON5 with the CA, their certificate and key, \
+             user and password; docs/zenoh.md), or start them yourself (--agents external)",
+            e.listen
+        )));
+    }
+    Ok(())
 }
 
 /// External agents: the run id and timeouts they are waited for with; the server starts none.

@@ -155,6 +155,9 @@ pub struct Endpoints {
     pub listen: String,
     /// Where spawned agents connect (the listen endpoint as seen from this host).
     pub connect: String,
+    /// How the listener is guarded (Zenoh's TLS, mutual TLS, user/password, its own
+    /// configuration file).
+    pub security: super::zenoh::ServerSecurity,
 }
 
 /// The plan's agents: which transport carries them, where they run, and what their
@@ -211,6 +214,7 @@ impl Agents {
             endpoints: Some(Endpoints {
                 listen: z.listen,
                 connect: z.connect,
+                security: z.security,
             }),
         }
     }
@@ -286,6 +290,7 @@ mod tests {
             process: p,
             listen: "tcp/127.0.0.1:1".into(),
             connect: "tcp/127.0.0.1:1".into(),
+            security: Default::default(),
             external: true,
         };
         let agents = Agents::zenoh(z);

@@ -156,6 +156,7 @@ fn measure(spec: &BenchSpec, n: usize, seconds: f64, zenoh: bool) -> Result<Meas
             process: p,
             connect: listen.clone(),
             listen,
+            security: Default::default(),
             external: false,
         })
     } else {

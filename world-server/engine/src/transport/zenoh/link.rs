@@ -45,7 +45,8 @@ impl ZenohAgents {
         let started = Instant::now();
         let (tx, rx) = channel();
         let run = opts.process.run.as_str().to_string();
-        let declared = Declared::open(&run, &opts.listen, Arc::new(configs.to_vec()), tx)?;
+        let shared = Arc::new(configs.to_vec());
+        let declared = Declared::open(&run, &opts.listen, &opts.security, shared, tx)?;
         let robots = configs
             .iter()
             .map(|_| Robot::new(Pending { pending: false }))

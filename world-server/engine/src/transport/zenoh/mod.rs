@@ -1,4 +1,5 @@
-//! Agents over Zenoh: agent processes on this host or on others, joined by TCP.
+//! Agents over Zenoh: agent processes on this host or on others, joined by TCP or TLS
+//! (`security.rs`: TLS, mutual TLS, user/password, `--zenoh-config`, the exposure check).
 //!
 //! The messages are those of the iceoryx2 transport, in the explicit little-endian codec of
 //! [`shared_types::wire`], under the keys of [`shared_types::wire::keys`] (`rdv/<run>/...`).
@@ -12,8 +13,11 @@
 
 #[cfg(feature = "zenoh")]
 mod link;
+mod security;
 #[cfg(feature = "zenoh")]
 mod session;
+
+pub use security::{Guard, ServerSecurity, check_exposure};
 
 #[cfg(feature = "zenoh")]
 pub use link::ZenohAgents;
@@ -54,6 +58,7 @@ impl Transport for Zenoh {
             process: how.process()?,
             listen: endpoints.listen,
             connect: endpoints.connect,
+            security: endpoints.security,
             external: how.agents.mode == AgentsMode::External,
         };
         open_link(configs, opts)
@@ -86,6 +91,8 @@ pub struct ZenohOptions {
     pub listen: String,
     /// The endpoint spawned agents connect to (the listen endpoint as seen from this host).
     pub connect: String,
+    /// TLS, mutual TLS, user/password and `--zenoh-config` of the router (checked).
+    pub security: ServerSecurity,
     /// `true`: agents are started elsewhere; the server starts none and waits for all.
     pub external: bool,
 }
@@ -110,17 +117,20 @@ pub fn free_loopback_endpoint() -> Result<String, String> {
     Ok(format!("tcp/127.0.0.1:{port}"))
 }
 
-/// Checks an endpoint's form, `tcp/HOST:PORT`, naming the flag that gave it.
+/// Checks an endpoint's form, `tcp/HOST:PORT` or `tls/HOST:PORT`, naming the flag that
+/// gave it.
 pub fn check_endpoint(flag: &str, e: &str) -> Result<(), String> {
     let ok = e
         .strip_prefix("tcp/")
+        .or_else(|| e.strip_prefix("tls/"))
         .and_then(|a| a.rsplit_once(':'))
         .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
     if ok {
         Ok(())
     } else {
         Err(format!(
-            "{flag} must be a TCP endpoint tcp/HOST:PORT (e.g. tcp/0.0.0.0:7447), got {e:?}"
+            "{flag} must be a TCP or TLS endpoint, tcp/HOST:PORT or tls/HOST:PORT (e.g. \
+             tls/0.0.0.0:7447), got {e:?}"
         ))
     }
 }
@@ -141,57 +151,19 @@ pub fn is_loopback(endpoint: &str) -> bool {
             .is_ok_and(|ip| ip.is_loopback())
 }
 
-/// A server told to listen where other hosts reach it refuses, unless `insecure`: the
-/// link has neither TLS nor authentication, so anyone who reaches the port could drive the
-/// robots.
-pub fn check_exposure(listen: &str, insecure: bool) -> Result<(), String> {
-    if insecure || is_loopback(listen) {
-        return Ok(());
-    }
-    Err(format!(
-        "refusing to listen on {listen}: the Zenoh link has no TLS and no authentication, so \
-         any host that reaches this port can join as any robot, read every robot's sensing \
-         and send commands. Listen on loopback (tcp/127.0.0.1:PORT, e.g. behind an SSH \
-         tunnel or a VPN), or pass --insecure on a network you trust (docs/zenoh.md, \
-         \"Threat model\")"
-    ))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn only_loopback_listens_without_insecure() {
-        for l in [
-            "tcp/127.0.0.1:7447",
-            "tcp/127.8.0.1:1",
-            "tcp/[::1]:7447",
-            "tcp/localhost:9",
-        ] {
-            assert!(is_loopback(l), "{l}");
-            assert!(check_exposure(l, false).is_ok(), "{l}");
-        }
-        for l in [
-            "tcp/0.0.0.0:7447",
-            "tcp/[::]:7447",
-            "tcp/10.77.0.1:9",
-            "tcp/example.org:1",
-        ] {
-            assert!(!is_loopback(l), "{l}");
-            let e = check_exposure(l, false).unwrap_err();
-            assert!(e.contains("--insecure") && e.contains(l), "{e}");
-            assert!(check_exposure(l, true).is_ok(), "{l}");
-        }
-    }
-
-    #[test]
     fn endpoints() {
         assert!(check_endpoint("--listen", "tcp/0.0.0.0:7447").is_ok());
         assert!(check_endpoint("--listen", "tcp/[::]:7447").is_ok());
+        assert!(check_endpoint("--listen", "tls/10.77.0.1:7447").is_ok());
         assert!(check_endpoint("--listen", "udp/1.2.3.4:1").is_err());
         assert!(check_endpoint("--listen", "tcp/host:port").is_err());
         assert_eq!(local_connect("tcp/0.0.0.0:7447"), "tcp/127.0.0.1:7447");
         assert_eq!(local_connect("tcp/10.77.0.1:9"), "tcp/10.77.0.1:9");
+        assert_eq!(local_connect("tls/0.0.0.0:7447"), "tls/127.0.0.1:7447");
     }
 }

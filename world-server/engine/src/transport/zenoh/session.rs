@@ -1,6 +1,7 @@
 //! The server's Zenoh session and everything it declares for one run.
 
 use super::super::LinkError;
+use super::ServerSecurity;
 use shared_types::wire::{self, keys};
 use shared_types::{AgentConfig, Command};
 use std::sync::Arc;
@@ -44,25 +45,22 @@ fn zerr(what: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> LinkError 
     move |e| LinkError(format!("{what}: {e}"))
 }
 
-/// A router that listens on `listen` only: no multicast scouting, no gossip, no outgoing
-/// connections, so it meets exactly the agents that connect to it.
-fn config(listen: &str) -> Result<zenoh::Config, LinkError> {
-    robot_agent::zenoh_link::config_with(&[
-        ("mode", "\"router\"".to_string()),
-        ("listen/endpoints", format!("[\"{listen}\"]")),
-        ("connect/endpoints", "[]".to_string()),
-    ])
-    .map_err(|(key, e)| zerr(format!("zenoh configuration {key}"))(e))
+/// The router's configuration: [`ServerSecurity::router_entries`] over its
+/// `--zenoh-config` file, if any (checked once already when the run was planned).
+fn config(listen: &str, security: &ServerSecurity) -> Result<zenoh::Config, LinkError> {
+    let ours = security.router_entries(listen);
+    robot_agent::zenoh_config::merged(security.config.as_deref(), &ours).map_err(LinkError)
 }
 
 impl Declared {
     pub fn open(
         run: &str,
         listen: &str,
+        security: &ServerSecurity,
         configs: Arc<Vec<AgentConfig>>,
         tx: Sender<Incoming>,
     ) -> Result<Self, LinkError> {
-        let session = zenoh::open(config(listen)?)
+        let session = zenoh::open(config(listen, security)?)
             .wait()
             .map_err(zerr(format!("cannot listen on {listen}")))?;
         let mut sensing = Vec::with_capacity(configs.len());
