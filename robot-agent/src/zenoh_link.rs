@@ -82,6 +82,21 @@ fn config(
     zenoh_config::merged(security.config.as_deref(), &ours).map_err(AgentError::NoSuchRun)
 }
 
+/// Zenoh says only "Timeout!" when a server refused the TLS handshake or the credentials:
+/// what to check, for a link that has them.
+fn refusal_hint(connect: &str, security: &ClientSecurity) -> &'static str {
+    match (connect.starts_with("tls/"), security.user.is_some()) {
+        (true, _) => {
+            " (a server that is up refuses the TLS handshake when --tls-ca is not the CA of its \
+             certificate or the certificate does not name the HOST of --connect, and, with \
+             mutual TLS, when this agent has no --tls-cert of the server's client CA; with \
+             --zenoh-users, a wrong user or password)"
+        }
+        (false, true) => " (a server that is up refuses a wrong --zenoh-user or password)",
+        (false, false) => "",
+    }
+}
+
 fn forward(
     session: &zenoh::Session,
     key: String,
@@ -110,7 +125,10 @@ impl ZenohLink {
         let session = zenoh::open(config(connect, timeout, security)?)
             .wait()
             .map_err(|e| {
-                AgentError::NoSuchRun(format!("cannot reach a server at {connect}: {e}"))
+                AgentError::NoSuchRun(format!(
+                    "cannot reach a server at {connect}: {e}{}",
+                    refusal_hint(connect, security)
+                ))
             })?;
         let (tx, rx) = channel();
         let sensing = forward(

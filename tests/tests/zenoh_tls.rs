@@ -237,6 +237,10 @@ fn over_mutual_tls_only_an_agent_with_a_certificate_of_the_trusted_ca_joins() {
         .output()
         .unwrap();
     assert_refused(&none, "an agent without a certificate", &listen);
+    assert!(
+        stderr(&none).contains("mutual TLS"),
+        "the agent says what to check"
+    );
     let rogue = agent(ns_b, &listen, &run1, &pki.agent_flags(Some("rogue")))
         .output()
         .unwrap();
