@@ -3,7 +3,8 @@
 //!
 //! [`topics`] names the channels and their schemas, [`stream`] decides what is written when,
 //! [`scene`] and [`json`] build the messages, [`recording`] writes them to a file,
-//! [`writer`] keeps the file readable whatever happens, [`live`] feeds a recording from a
+//! [`writer`] keeps the file readable whatever happens, [`handoff`] writes an in-process
+//! run's recording on a thread of its own, [`live`] feeds a recording from a
 //! running world server over iceoryx2, [`ws`] serves a run live to Foxglove over WebSocket,
 //! [`salvage`] and [`plot`] work on finished files, which [`read`] and [`unpack`] read without
 //! trusting them.
@@ -11,6 +12,7 @@
 pub mod check;
 pub mod describe;
 pub mod error;
+pub mod handoff;
 pub mod info;
 pub mod json;
 pub mod labels;
@@ -24,6 +26,7 @@ pub mod recent;
 pub mod recording;
 pub mod salvage;
 pub mod scene;
+pub mod state;
 pub mod stream;
 pub mod topics;
 pub mod triangulate;

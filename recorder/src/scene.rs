@@ -13,6 +13,7 @@ use foxglove::messages::{
 use shared_types::frame::{FLAG_AGENT_DOWN, RobotFrame};
 use shared_types::{Mode, Point2};
 use std::collections::VecDeque;
+use std::fmt::Write as _;
 
 pub const FRAME: &str = "world";
 
@@ -39,8 +40,9 @@ pub fn mode_color(mode: Mode) -> Color {
     )
 }
 
-/// A robot's id label (see [`labels`]): billboard text of a fixed pixel height.
-fn id_label(l: &Label) -> TextPrimitive {
+/// A robot's id label (see [`labels`]): billboard text of a fixed pixel height; `text` is
+/// the id written out (its buffer reused from the frame before).
+fn id_label(l: &Label, text: String) -> TextPrimitive {
     let [r, g, b] = labels::LABEL_RGB;
     TextPrimitive {
         pose: Some(pose(l.at.x, l.at.y, 0.4, 0.0)),
@@ -53,7 +55,7 @@ fn id_label(l: &Label) -> TextPrimitive {
             f64::from(b) / 255.0,
             1.0,
         )),
-        text: format!("{}", l.robot),
+        text,
     }
 }
 
@@ -220,27 +222,35 @@ fn rendezvous(info: &WorldInfo, ts: Timestamp) -> SceneEntity {
 
 /// `/tf`: `world -> robot_<i>` for every robot.
 pub fn transforms(robots: &[RobotFrame], ts: Timestamp) -> FrameTransforms {
-    FrameTransforms {
-        transforms: robots
-            .iter()
-            .enumerate()
-            .map(|(i, r)| FrameTransform {
-                timestamp: Some(ts),
-                parent_frame_id: FRAME.into(),
-                child_frame_id: format!("robot_{i}"),
-                translation: Some(Vector3 {
-                    x: r.sensing.position.x,
-                    y: r.sensing.position.y,
-                    z: 0.0,
-                }),
-                rotation: Some(Quaternion {
-                    x: 0.0,
-                    y: 0.0,
-                    z: 0.0,
-                    w: 1.0,
-                }),
-            })
-            .collect(),
+    let mut tf = FrameTransforms::default();
+    transforms_into(&mut tf, robots, ts);
+    tf
+}
+
+/// [`transforms`] written over the message of the frame before: the frame names are built
+/// once, nothing is allocated once there are as many transforms as robots.
+pub fn transforms_into(tf: &mut FrameTransforms, robots: &[RobotFrame], ts: Timestamp) {
+    tf.transforms.truncate(robots.len());
+    for i in tf.transforms.len()..robots.len() {
+        tf.transforms.push(FrameTransform {
+            parent_frame_id: FRAME.into(),
+            child_frame_id: format!("robot_{i}"),
+            rotation: Some(Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            }),
+            ..Default::default()
+        });
+    }
+    for (t, r) in tf.transforms.iter_mut().zip(robots) {
+        t.timestamp = Some(ts);
+        t.translation = Some(Vector3 {
+            x: r.sensing.position.x,
+            y: r.sensing.position.y,
+            z: 0.0,
+        });
     }
 }
 
@@ -259,45 +269,78 @@ fn arrow(from: Point2, v: Point2, color: Color, z: f64) -> Option<ArrowPrimitive
 /// `/robots/markers`: bodies coloured by mode, applied-velocity and commanded-velocity arrows,
 /// id labels (`labels.rs`).
 pub fn markers(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
+    let mut m = SceneUpdate::default();
+    markers_into(&mut m, info, robots, ts);
+    m
+}
+
+/// [`markers`] written over the message of the frame before, entity by entity: ids and
+/// primitives are built once and their fields overwritten, so a crowd's markers allocate
+/// only for labels that appear. Every field is written each time: the message is the one
+/// [`markers`] builds from nothing.
+pub fn markers_into(m: &mut SceneUpdate, info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) {
     let [[x0, y0], [x1, y1]] = info.bounds;
     let policy = Labels::new(robots.len(), info.radius, (x1 - x0).max(y1 - y0));
     let mode_of = |r: &RobotFrame| Mode::from_u32(r.mode).unwrap_or(Mode::Missed);
     let placed = policy.place(robots.iter().map(|r| (r.sensing.position, mode_of(r))));
     let mut next = placed.iter().peekable();
-    let entities = robots
-        .iter()
-        .enumerate()
-        .map(|(i, r)| {
-            let x = r.sensing.position;
-            let mode = Mode::from_u32(r.mode).unwrap_or(Mode::Missed);
-            let down = r.flags & FLAG_AGENT_DOWN != 0;
-            let mut e = entity(format!("robot/{i}"), ts);
-            e.cylinders.push(CylinderPrimitive {
-                pose: Some(pose(x.x, x.y, 0.1, 0.0)),
-                size: Some(Vector3 {
-                    x: 2.0 * info.radius,
-                    y: 2.0 * info.radius,
-                    z: 0.2,
-                }),
-                bottom_scale: 1.0,
-                top_scale: 1.0,
-                color: Some(if down {
-                    rgba(0.8, 0.1, 0.1, 1.0)
-                } else {
-                    mode_color(mode)
-                }),
-            });
-            e.arrows
-                .extend(arrow(x, r.velocity, rgba(0.1, 0.1, 0.1, 1.0), 0.25));
-            e.arrows
-                .extend(arrow(x, r.command, rgba(0.9, 0.2, 0.2, 0.8), 0.3));
-            if let Some(l) = next.next_if(|l| l.robot == i) {
-                e.texts.push(id_label(l));
-            }
-            e
-        })
-        .collect();
-    replace_all(ts, entities)
+    replace_all_into(m, ts);
+    m.entities.truncate(robots.len());
+    for i in m.entities.len()..robots.len() {
+        m.entities.push(entity(format!("robot/{i}"), ts));
+    }
+    for (i, (e, r)) in m.entities.iter_mut().zip(robots).enumerate() {
+        let x = r.sensing.position;
+        let down = r.flags & FLAG_AGENT_DOWN != 0;
+        e.timestamp = Some(ts);
+        e.cylinders.truncate(1);
+        let body = CylinderPrimitive {
+            pose: Some(pose(x.x, x.y, 0.1, 0.0)),
+            size: Some(Vector3 {
+                x: 2.0 * info.radius,
+                y: 2.0 * info.radius,
+                z: 0.2,
+            }),
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: Some(if down {
+                rgba(0.8, 0.1, 0.1, 1.0)
+            } else {
+                mode_color(mode_of(r))
+            }),
+        };
+        match e.cylinders.first_mut() {
+            Some(c) => *c = body,
+            None => e.cylinders.push(body),
+        }
+        e.arrows.clear();
+        e.arrows
+            .extend(arrow(x, r.velocity, rgba(0.1, 0.1, 0.1, 1.0), 0.25));
+        e.arrows
+            .extend(arrow(x, r.command, rgba(0.9, 0.2, 0.2, 0.8), 0.3));
+        match next.next_if(|l| l.robot == i) {
+            Some(l) => set_label(&mut e.texts, l),
+            None => e.texts.clear(),
+        }
+    }
+}
+
+/// `texts` holds exactly the id label `l`, its string reused when it had one.
+fn set_label(texts: &mut Vec<TextPrimitive>, l: &Label) {
+    texts.truncate(1);
+    let mut text = texts.pop().map(|t| t.text).unwrap_or_default();
+    text.clear();
+    let _ = write!(text, "{}", l.robot);
+    texts.push(id_label(l, text));
+}
+
+/// The deletion of every entity before `ts`, written over `m`'s.
+fn replace_all_into(m: &mut SceneUpdate, ts: Timestamp) {
+    m.deletions.truncate(1);
+    match m.deletions.first_mut() {
+        Some(d) => d.timestamp = Some(ts),
+        None => m.deletions.extend(replace_all(ts, Vec::new()).deletions),
+    }
 }
 
 /// `/robots/sensing`: each robot's sensing range and lines to what it senses.
@@ -365,9 +408,46 @@ pub fn trails(trails: &[VecDeque<Point2>], ts: Timestamp) -> SceneUpdate {
 mod tests {
     use super::*;
 
+    /// A world of 100 x 100 with `robots` robots.
+    fn world(robots: usize) -> WorldInfo {
+        WorldInfo {
+            robots,
+            ..world_of_two()
+        }
+    }
+
+    /// Written over the frame before, through labels appearing and going, arrows vanishing
+    /// and agents going down, the messages are the ones built from nothing.
     #[test]
-    fn bodies_have_their_modes_timeline_colour_and_labels_their_pixel_size() {
-        let info = WorldInfo {
+    fn markers_and_transforms_written_over_the_last_frame_are_built_anew() {
+        let n = 40;
+        let info = world(n);
+        let (mut m, mut tf) = (SceneUpdate::default(), FrameTransforms::default());
+        for k in 0..8u32 {
+            let f: Vec<RobotFrame> = (0..n)
+                .map(|i| {
+                    let mut r = RobotFrame::default();
+                    let j = i as u32 + k;
+                    r.sensing.position = Point2::new(2.5 * i as f64, f64::from(k) * 0.3);
+                    r.mode = j % 4;
+                    r.flags = if j % 5 == 0 { FLAG_AGENT_DOWN } else { 0 };
+                    r.velocity = Point2::new(f64::from(j % 3), 0.5);
+                    r.command = Point2::new(0.0, f64::from(j % 2));
+                    r
+                })
+                .collect();
+            let ts = timestamp(u64::from(k) * 10_000_000);
+            markers_into(&mut m, &info, &f, ts);
+            assert_eq!(m, markers(&info, &f, ts), "markers of frame {k}");
+            transforms_into(&mut tf, &f, ts);
+            assert_eq!(tf, transforms(&f, ts), "transforms of frame {k}");
+        }
+        assert!(m.entities.iter().any(|e| !e.texts.is_empty()));
+        assert!(m.entities.iter().any(|e| e.texts.is_empty()));
+    }
+
+    fn world_of_two() -> WorldInfo {
+        WorldInfo {
             scenario: "t".into(),
             description: None,
             scenario_file: None,
@@ -385,7 +465,12 @@ mod tests {
             circulation: "paper".into(),
             obstacles: vec![],
             settings: Default::default(),
-        };
+        }
+    }
+
+    #[test]
+    fn bodies_have_their_modes_timeline_colour_and_labels_their_pixel_size() {
+        let info = world_of_two();
         let mut f = [RobotFrame::default(); 2];
         f[1].mode = Mode::AvoidRobot as u32;
         f[1].sensing.position = Point2::new(10.0, 0.0);

@@ -8,17 +8,16 @@
 use crate::info::WorldInfo;
 use crate::json;
 use crate::options::RecordOptions;
-use crate::palette;
 use crate::recent::{Extent, RecentEvents};
 use crate::scene;
+use crate::state;
 use crate::topics::{Outlet, Topic};
 use crate::writer::{WriteError, log_time};
 use foxglove::Encode;
-use foxglove::messages::Log;
+use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
 use serde_json::json;
 use shared_types::frame::{
-    FLAG_AGENT_DOWN, FLAG_DROPPED, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT,
-    RobotFrame,
+    FLAG_AGENT_DOWN, FLAG_OBSTACLE_CONTACT, FLAG_REACHED, FrameHeader, NO_ROBOT, RobotFrame,
 };
 use shared_types::{Mode, Point2};
 use std::collections::VecDeque;
@@ -46,6 +45,10 @@ pub struct TopicStream {
     frames: u64,
     dropped: u64,
     buf: Vec<u8>,
+    /// The last `/tf` and `/robots/markers` messages, overwritten by the next snapshot
+    /// instead of built anew (see [`scene::markers_into`]).
+    tf: FrameTransforms,
+    markers: SceneUpdate,
 }
 
 fn ticks_per(hz: f64, dt: f64) -> u64 {
@@ -75,6 +78,8 @@ impl TopicStream {
             frames: 0,
             dropped: 0,
             buf: Vec::with_capacity(64 * 1024),
+            tf: FrameTransforms::default(),
+            markers: SceneUpdate::default(),
             info,
         }
     }
@@ -214,14 +219,25 @@ impl TopicStream {
     ) -> Result<(), WriteError> {
         let ts = scene::timestamp(t);
         if out.wants(Topic::Tf) {
-            self.write_pb(out, Topic::Tf, t, &scene::transforms(robots, ts))?;
+            let mut tf = std::mem::take(&mut self.tf);
+            scene::transforms_into(&mut tf, robots, ts);
+            let written = self.write_pb(out, Topic::Tf, t, &tf);
+            self.tf = tf;
+            written?;
         }
         if out.wants(Topic::Markers) {
-            let m = scene::markers(&self.info, robots, ts);
-            self.write_pb(out, Topic::Markers, t, &m)?;
+            let mut m = std::mem::take(&mut self.markers);
+            scene::markers_into(&mut m, &self.info, robots, ts);
+            let written = self.write_pb(out, Topic::Markers, t, &m);
+            self.markers = m;
+            written?;
         }
         if out.wants(Topic::State) {
-            Self::write_json(out, Topic::State, t, &self.state_json(h, robots))?;
+            let mut buf = std::mem::take(&mut self.buf);
+            self.state_json(h, robots, &mut buf);
+            let written = out.write(Topic::State, t, &buf);
+            self.buf = buf;
+            written?;
         }
         if out.wants(Topic::Metrics) {
             Self::write_json(out, Topic::Metrics, t, &self.metrics_json(h, robots))?;
@@ -249,32 +265,19 @@ impl TopicStream {
         })
     }
 
-    fn state_json(&self, h: &FrameHeader, robots: &[RobotFrame]) -> serde_json::Value {
-        let c = Point2::new(self.info.rendezvous[0], self.info.rendezvous[1]);
-        let list: Vec<serde_json::Value> = robots
-            .iter()
-            .enumerate()
-            .map(|(i, r)| {
-                let mode = Mode::from_u32(r.mode).unwrap_or(Mode::Missed);
-                json!({
-                    "id": i,
-                    "x": r.sensing.position.x,
-                    "y": r.sensing.position.y,
-                    "vx": r.velocity.x,
-                    "vy": r.velocity.y,
-                    "cmd_vx": r.command.x,
-                    "cmd_vy": r.command.y,
-                    "mode": mode.name(),
-                    "mode_id": mode as u32,
-                    "mode_label": palette::timeline_label(mode),
-                    "distance_to_goal": r.sensing.position.distance(c),
-                    "reached": r.flags & FLAG_REACHED != 0,
-                    "agent_down": r.flags & FLAG_AGENT_DOWN != 0,
-                    "dropped": r.flags & FLAG_DROPPED != 0,
-                })
-            })
-            .collect();
-        json!({ "tick": h.tick, "time": h.sim_time, "robots": list })
+    /// `/robots/state`, serialised straight into `buf`: the same bytes as a
+    /// `serde_json::Value` of it (keys in alphabetical order), without building one
+    /// (at 1,024 robots the value cost 2.7 ms a frame, the writing alone 0.4 ms).
+    fn state_json(&self, h: &FrameHeader, robots: &[RobotFrame], buf: &mut Vec<u8>) {
+        let goal = Point2::new(self.info.rendezvous[0], self.info.rendezvous[1]);
+        let state = state::RobotsState {
+            robots: state::StateRows { robots, goal },
+            tick: h.tick,
+            time: h.sim_time,
+        };
+        buf.clear();
+        // Writing plain numbers, strings and booleans into a Vec cannot fail.
+        let _ = serde_json::to_writer(&mut *buf, &state);
     }
 
     /// Mode switches, contacts starting, agents going down or up, robots reaching the goal.
@@ -336,5 +339,162 @@ impl TopicStream {
             ev.push((INFO, format!("robot {i} reached the rendezvous")));
         }
         ev
+    }
+}
+
+#[cfg(test)]
+mod frame_costs {
+    //! What one 1,024-robot frame costs the recorder, part by part (thread CPU time and wall
+    //! time per frame, synthetic frames): run by hand with
+    //! `cargo test --release -p recorder --lib frame_costs -- --ignored --nocapture`.
+    use super::*;
+    use std::time::Instant;
+
+    fn info(n: usize) -> WorldInfo {
+        WorldInfo {
+            scenario: "costs".into(),
+            description: None,
+            scenario_file: None,
+            scenario_text: None,
+            bounds: [[0.0, 0.0], [128.0, 128.0]],
+            dt: 0.01,
+            seed: 1,
+            robots: n,
+            radius: 0.5,
+            safe_distance: 2.0,
+            sensing_range: 4.0,
+            rendezvous: [64.0, 64.0],
+            reach_radius: 5.0,
+            controller: "modified-nsb".into(),
+            circulation: "paper".into(),
+            obstacles: vec![],
+            settings: Default::default(),
+        }
+    }
+
+    /// `n` robots on a 32-wide grid drifting with the tick, a third in each of three modes.
+    fn frames(n: usize, tick: u64) -> Vec<RobotFrame> {
+        let drift = tick as f64;
+        (0..n)
+            .map(|i| {
+                let mut f = RobotFrame::default();
+                let (x, y) = ((i % 32) as f64 * 4.0 + 1.3, (i / 32) as f64 * 4.0 + 0.7);
+                f.sensing.position = Point2::new(x + drift * 0.0123, y - drift * 0.007);
+                f.sensing.neighbour_count = 3;
+                f.velocity = Point2::new(0.8123 + i as f64 * 1e-3, -0.4417);
+                f.command = Point2::new(0.9, -0.5);
+                f.mode = (i % 3) as u32;
+                f.contact_robot = NO_ROBOT;
+                f
+            })
+            .collect()
+    }
+
+    /// Counts the bytes it is given.
+    struct Null(u64);
+
+    impl Outlet for Null {
+        fn write(&mut self, _: Topic, _: u64, d: &[u8]) -> Result<(), WriteError> {
+            self.0 += d.len() as u64;
+            Ok(())
+        }
+    }
+
+    fn thread_cpu_us() -> f64 {
+        let mut t = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: writes the calling thread's CPU clock into `t`.
+        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+        t.tv_sec as f64 * 1e6 + t.tv_nsec as f64 / 1e3
+    }
+
+    /// Prints the mean cost per frame of `f` over `k` frames; `f` returns the bytes made.
+    fn cost(name: &str, k: usize, f: &mut dyn FnMut(usize) -> usize) {
+        let (wall, cpu) = (Instant::now(), thread_cpu_us());
+        let bytes: usize = (0..k).map(&mut *f).sum();
+        eprintln!(
+            "{name:40} {:7.0} us cpu {:7.0} us wall {:8} bytes per frame",
+            (thread_cpu_us() - cpu) / k as f64,
+            wall.elapsed().as_secs_f64() * 1e6 / k as f64,
+            bytes / k
+        );
+    }
+
+    fn header(tick: usize) -> FrameHeader {
+        FrameHeader {
+            tick: tick as u64,
+            sim_time: tick as f64 * 0.01,
+            robots: 1024,
+            ..FrameHeader::default()
+        }
+    }
+
+    #[test]
+    #[ignore = "prints timings; run by hand"]
+    fn costs_of_a_1024_robot_frame() {
+        let (n, k) = (1024, 200);
+        let inf = info(n);
+        let fs: Vec<Vec<RobotFrame>> = (0..k as u64).map(|t| frames(n, t)).collect();
+        let ts = scene::timestamp(0);
+        let mut buf = Vec::new();
+        let mut encode = |m: &dyn Fn(&mut Vec<u8>)| {
+            buf.clear();
+            m(&mut buf);
+            buf.len()
+        };
+        cost("/tf built anew, encoded", k, &mut |i| {
+            encode(&|b| scene::transforms(&fs[i], ts).encode(b).unwrap())
+        });
+        let mut tf = FrameTransforms::default();
+        cost("/tf written over the last, encoded", k, &mut |i| {
+            scene::transforms_into(&mut tf, &fs[i], ts);
+            encode(&|b| tf.encode(b).unwrap())
+        });
+        cost("/robots/markers built anew, encoded", k, &mut |i| {
+            encode(&|b| scene::markers(&inf, &fs[i], ts).encode(b).unwrap())
+        });
+        let mut m = SceneUpdate::default();
+        cost("/robots/markers written over, encoded", k, &mut |i| {
+            scene::markers_into(&mut m, &inf, &fs[i], ts);
+            encode(&|b| m.encode(b).unwrap())
+        });
+        let st = TopicStream::new(inf.clone(), &RecordOptions::default());
+        let mut out = Vec::new();
+        cost("/robots/state as a serde_json::Value", k, &mut |i| {
+            serde_json::to_vec(&state::tests::value(&header(i), &fs[i], st.info.rendezvous))
+                .unwrap()
+                .len()
+        });
+        cost("/robots/state row by row", k, &mut |i| {
+            st.state_json(&header(i), &fs[i], &mut out);
+            out.len()
+        });
+        cost("/robots/sensing (5 Hz by default)", k, &mut |i| {
+            encode(&|b| scene::sensing(&inf, &fs[i], ts).encode(b).unwrap())
+        });
+        let every = RecordOptions {
+            rate_hz: 100.0,
+            ..RecordOptions::default()
+        };
+        let mut s = TopicStream::new(inf.clone(), &every);
+        let mut null = Null(0);
+        cost("every topic at 100 Hz, not written", k, &mut |i| {
+            s.frame(&header(i), &fs[i], &mut null).unwrap();
+            0
+        });
+        eprintln!("  {} bytes per frame before compression", null.0 / k as u64);
+        let p = std::env::temp_dir().join(format!("rdv-costs-{}.mcap", std::process::id()));
+        let mut rec = crate::Recording::create(&p, inf.clone(), every).unwrap();
+        cost("every topic at 100 Hz into the MCAP file", k, &mut |i| {
+            rec.frame(&header(i), &fs[i]).unwrap();
+            0
+        });
+        let r = rec.finish().unwrap();
+        eprintln!("  {} bytes per frame in the file", r.bytes / k as u64);
+        let _ = std::fs::remove_file(&p);
+        let _ = std::fs::remove_file(crate::layout::path_beside(&p));
+        assert_eq!(m, scene::markers(&inf, &fs[k - 1], ts));
     }
 }

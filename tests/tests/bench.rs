@@ -33,6 +33,7 @@ fn a_quick_bench_reports_every_measurement() {
         "| stages, us p50 / p99 (share of time) |",
         "| goal (in-process) |",
         "| orca vs RVO2 do_step |",
+        "| recorder goal (in-process, realtime 100 Hz) |",
     ] {
         assert!(table.contains(head), "{head} missing:\n{table}");
     }
@@ -122,6 +123,26 @@ fn a_quick_bench_reports_every_measurement() {
             assert!(g[k].as_f64().unwrap() > 0.0, "{k}: {g}");
         }
         assert!(g["met"].is_null(), "{g}");
+    }
+    // The recorder goal: realtime in-process runs recorded at 100 and 20 Hz, each beside the
+    // same run not recorded; the hand-off is timed, every frame is taken or counted dropped.
+    let rec = r["recording"].as_array().unwrap();
+    let rates: Vec<f64> = rec
+        .iter()
+        .map(|x| x["record_hz"].as_f64().unwrap())
+        .collect();
+    assert_eq!(rates, [100.0, 20.0]);
+    for x in rec {
+        for k in ["overrun_share", "baseline_overrun_share"] {
+            assert!((0.0..=1.0).contains(&x[k].as_f64().unwrap()), "{k}: {x}");
+        }
+        let (frames, dropped) = (
+            x["frames"].as_u64().unwrap(),
+            x["dropped"].as_u64().unwrap(),
+        );
+        assert_eq!(frames + dropped, 51, "50 ticks and the final frame: {x}");
+        assert!(x["record_p50_us"].as_f64().unwrap() > 0.0, "{x}");
+        assert!(x["met"].is_null(), "{x}");
     }
     // orca against RVO2: measured where pyrvo is installed, else a skip that says why.
     let orca = &r["orca_vs_rvo2"];

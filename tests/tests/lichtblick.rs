@@ -1,5 +1,5 @@
 //! Recordings play in the real app: fresh process-mode recordings of a paper scenario and of a
-//! 64-robot run, opened in the Lichtblick 1.10.8 web build (the open-source Foxglove fork;
+//! 64-robot run, and an in-process recording of 1,024 robots at 100 Hz, opened in the Lichtblick 1.10.8 web build (the open-source Foxglove fork;
 //! both read MCAP with `@mcap/core`) in headless Chromium, with the per-run layout imported
 //! through the Layouts sidebar, at a time where the robots move. And a file in the layout the
 //! recorder wrote before (a first chunk without messages) is rejected by the app, so the
@@ -63,6 +63,7 @@ fn recordings_play_in_lichtblick_and_the_old_layout_is_rejected() {
     let big = record(&dir, &grid, "grid-64", "6");
     let old = dir.path("old-layout.mcap");
     common::write_with_messageless_first_chunk(&paper, &old);
+    let swarm = record_swarm(&dir);
     let layout = |m: &Path| recorder::layout::path_beside(m);
     let reports = open_in_app(
         &app,
@@ -70,22 +71,82 @@ fn recordings_play_in_lichtblick_and_the_old_layout_is_rejected() {
             job("sec7-comparison", &paper, &layout(&paper), 12, 45),
             job("grid-64", &big, &layout(&big), 4, 45),
             job("old-layout", &old, &layout(&paper), 12, 8),
+            job("swarm-1024", &swarm, &layout(&swarm), 2, 90),
         ],
         &dir,
     );
     // Kept beside the screenshots, for people to open by hand.
-    for f in [&paper, &big, &old] {
+    for f in [&paper, &big, &old, &swarm] {
         let keep = target_dir().join("lichtblick").join(f.file_name().unwrap());
         std::fs::copy(f, keep).unwrap();
     }
     assert_plays(&reports[0]);
     assert_plays(&reports[1]);
+    assert_plays(&reports[3]);
     let rejected = reports[2]["problems"].as_str().unwrap_or_default();
     eprintln!("old-layout: Problems tab {rejected:?}");
     assert!(
         rejected.contains("Chunks without message indexes"),
         "the app accepted a file with a message-less first chunk: {rejected:?}"
     );
+}
+
+/// 1,024 robots recorded in-process, every tick a snapshot (`--record-rate-hz 100`, the
+/// recorder goal's rate; issue 24), 3 s: the largest recording the app is asked to open.
+fn record_swarm(dir: &Scratch) -> PathBuf {
+    let sc = dir.path("swarm-1024.toml");
+    std::fs::write(&sc, field_scenario(1024)).unwrap();
+    let mcap = dir.path("swarm-1024.mcap");
+    let out = Command::new(bin("world-server"))
+        .arg("run")
+        .arg(&sc)
+        .args(["--agents", "in-process", "--duration", "3", "--quiet"])
+        .args(["--record-rate-hz", "100", "--record"])
+        .arg(&mcap)
+        .env(shared_types::services::RUNS_DIR_ENV, dir.path("runs"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    mcap
+}
+
+/// `n` robots placed at random (seed 1) on an open field of 16 square metres per robot,
+/// heading for its centre.
+fn field_scenario(n: usize) -> String {
+    let side = ((n as f64 * 16.0).sqrt()).ceil();
+    let c = side / 2.0;
+    format!(
+        r#"name = "field-{n}"
+description = "{n} robots on an open field (recording tests)"
+
+[world]
+bounds = [[0.0, 0.0], [{side}, {side}]]
+duration = 10.0
+seed = 1
+
+[robots]
+radius = 0.5
+safe_distance = 2.0
+sensing_range = 4.0
+max_speed = 3.0
+
+[robots.random]
+count = {n}
+region = [[1.0, 1.0], [{far}, {far}]]
+
+[rendezvous]
+point = [{c}, {c}]
+
+[controller]
+kind = "modified-nsb"
+circulation = "clockwise"
+"#,
+        far = side - 1.0
+    )
 }
 
 /// A scenario of `side` x `side` robots on a grid, spaced 4 apart, heading for the far corner

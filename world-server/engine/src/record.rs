@@ -4,6 +4,7 @@
 
 use crate::geometry::ObstacleSpec;
 use crate::scenario::Scenario;
+use recorder::handoff::{Behind, ThreadedRecording};
 use recorder::writer::{numbered, part_path};
 use recorder::{
     Existing, ObstacleInfo, RecordError, RecordOptions, RecorderReport, Recording, WorldInfo,
@@ -129,19 +130,34 @@ pub fn world_info(s: &Scenario, settings: BTreeMap<String, String>) -> WorldInfo
     }
 }
 
-/// In-process runs feed the recorder library directly.
+/// In-process runs feed the recorder library, on a thread of its own
+/// ([`recorder::handoff`]): the tick copies its frame into a pooled buffer and goes on.
+/// Realtime runs drop (and count) frames the thread has no buffer for; lockstep runs wait
+/// for it, so they record every frame.
 pub struct InProcessRecording {
-    rec: Option<Recording>,
+    rec: Option<ThreadedRecording>,
     path: PathBuf,
 }
 
 impl InProcessRecording {
-    pub fn create(path: &Path, info: WorldInfo, opts: RecordOptions) -> Result<Self, RecordError> {
+    pub fn create(
+        path: &Path,
+        info: WorldInfo,
+        opts: RecordOptions,
+        behind: Behind,
+    ) -> Result<Self, RecordError> {
         let path = path.to_path_buf();
-        match Recording::create(&path, info, opts) {
-            Ok(r) => Ok(Self { rec: Some(r), path }),
-            Err(cause) => Err(RecordError::Create { path, cause }),
-        }
+        let robots = info.robots;
+        let create_error = |cause| RecordError::Create {
+            path: path.clone(),
+            cause,
+        };
+        let rec = Recording::create(&path, info, opts).map_err(create_error)?;
+        let rec = ThreadedRecording::start(rec, robots, behind).map_err(create_error)?;
+        Ok(Self {
+            rec: Some(rec),
+            path,
+        })
     }
 
     fn write_error(&self) -> impl Fn(recorder::writer::WriteError) -> RecordError + '_ {
@@ -151,24 +167,18 @@ impl InProcessRecording {
         }
     }
 
-    /// Notes what the agents run (the `rendezvous_agents` metadata record).
-    pub fn note_agents(
+    /// Writes every frame handed over, notes what the agents run (the `rendezvous_agents`
+    /// metadata record), and finishes the file.
+    pub fn finish(
         &mut self,
         hellos: &[Option<shared_types::wire::AgentHello>],
-    ) -> Result<(), RecordError> {
-        let Some(r) = self.rec.as_mut() else {
-            return Ok(());
-        };
-        let path = self.path.clone();
-        r.note_agents(hellos)
-            .map_err(|cause| RecordError::Write { path, cause })
-    }
-
-    pub fn finish(&mut self) -> Result<Option<RecorderReport>, RecordError> {
+    ) -> Result<Option<RecorderReport>, RecordError> {
         let Some(r) = self.rec.take() else {
             return Ok(None);
         };
-        r.finish().map(Some).map_err(self.write_error())
+        let mut rec = r.join().map_err(self.write_error())?;
+        rec.note_agents(hellos).map_err(self.write_error())?;
+        rec.finish().map(Some).map_err(self.write_error())
     }
 }
 

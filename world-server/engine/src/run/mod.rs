@@ -23,6 +23,7 @@ use outcome_observers::{ContactObserver, SettlingObserver};
 use pacing::Pacer;
 use recorder::RecordOptions;
 use recorder::WorldInfo;
+use recorder::handoff::Behind;
 use recorder::ws::{FinalState, LiveReport, LiveServeError, LiveServer};
 use shared_types::AgentConfig;
 use shared_types::services::RunId;
@@ -146,10 +147,18 @@ fn run_in_server(
     let mut link = open(&plan.scenario.agent_configs()).map_err(RunError::Agents)?;
     let info = || run_info(plan);
     let live = start_live(plan, info())?;
+    // Lockstep waits for the recording thread (every frame recorded, as on the tick path);
+    // realtime drops what it cannot take in time, counted, rather than lose its pace.
+    let behind = if plan.lockstep() {
+        Behind::Wait
+    } else {
+        Behind::Drop
+    };
     let mut rec = match &plan.record {
-        Some(r) => {
-            Some(InProcessRecording::create(&r.path, info(), r.options).map_err(RunError::Record)?)
-        }
+        Some(r) => Some(
+            InProcessRecording::create(&r.path, info(), r.options, behind)
+                .map_err(RunError::Record)?,
+        ),
         None => None,
     };
     let mut tee = Tee {
@@ -160,9 +169,9 @@ fn run_in_server(
     let mut summary = run_with_link(plan, link.as_mut(), sink, progress)?;
     summary.teardown = link.shut_down();
     if let Some(r) = rec.as_mut() {
-        r.note_agents(&reported::in_process_hellos(plan))
+        summary.recorder = r
+            .finish(&reported::in_process_hellos(plan))
             .map_err(RunError::Record)?;
-        summary.recorder = r.finish().map_err(RunError::Record)?;
     }
     Ok(end_live(plan, live, summary))
 }

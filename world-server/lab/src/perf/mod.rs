@@ -10,11 +10,14 @@
 //! - realtime at 100 Hz: share of overrun ticks, command staleness;
 //! - in-process throughput at large N, with where each stage's time goes ([`stages`]);
 //! - the in-process goals of issue 24 as ratios ([`goals`]);
-//! - the recorder's sustained frame rate.
+//! - the recorder's sustained frame rate;
+//! - the recorder goal: a realtime 1,024-robot run recorded at 100 and 20 Hz against the
+//!   same run not recorded ([`recording`]).
 
 pub mod floor;
 pub mod floor_agent;
 pub mod goals;
+pub mod recording;
 pub mod rvo2;
 pub mod stages;
 pub mod veth;
@@ -60,6 +63,8 @@ pub struct BenchSpec {
     pub veth: bool,
     /// The sizes of the goal rows.
     pub goals: goals::GoalSpec,
+    /// The sizes of the recorder goal's runs.
+    pub recording: recording::RecordingSpec,
 }
 
 impl BenchSpec {
@@ -80,6 +85,7 @@ impl BenchSpec {
             realtime_record: false,
             veth: true,
             goals: goals::GoalSpec::full(),
+            recording: recording::RecordingSpec::full(),
         }
     }
 
@@ -101,6 +107,7 @@ impl BenchSpec {
             realtime_record: false,
             veth: true,
             goals: goals::GoalSpec::quick(),
+            recording: recording::RecordingSpec::quick(),
         }
     }
 }
@@ -183,6 +190,9 @@ pub struct BenchReport {
     pub realtime: Option<RealtimeRow>,
     pub inprocess: Vec<ThroughputRow>,
     pub recorder: Option<RecorderRow>,
+    /// Issue 24's recorder goal: realtime in-process runs recorded at 100 and 20 Hz, each
+    /// against the same run not recorded.
+    pub recording: Vec<recording::RecordingRow>,
     /// Lockstep over Zenoh (loopback and across a veth pair) against iceoryx2 (`perf_zenoh`).
     pub zenoh: Vec<zenoh::ZenohRow>,
     /// Why the veth column is empty, when it is (no root, no `ip netns`, `--no-veth`).
@@ -544,6 +554,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
     let orca_vs_rvo2 = rvo2::row(n, ticks, spec.goals.quick, &spec.recorder_dir)?;
     say(format!("recorder, {} robots", spec.recorder_robots));
     let recorder = Some(recorder_rate(spec)?);
+    let recording = recording::rows(&spec.recording, &spec.recorder_dir, &say)?;
     Ok(BenchReport {
         machine: machine(),
         load,
@@ -553,6 +564,7 @@ pub fn run_bench(spec: &BenchSpec, progress: bool) -> Result<BenchReport, String
         realtime,
         inprocess,
         recorder,
+        recording,
         zenoh: zenoh.rows,
         zenoh_veth_note: zenoh.veth_note,
         goals,
@@ -693,5 +705,6 @@ pub fn table(r: &BenchReport) -> String {
             rc.robots, rc.frames_per_s, rc.bytes_per_robot_frame
         );
     }
+    s.push_str(&recording::table(&r.recording));
     s
 }
