@@ -78,13 +78,19 @@ fn stopped() -> WriteError {
     WriteError::Io(std::io::Error::other("the recording thread stopped"))
 }
 
-/// Lowers the calling thread's scheduling priority (nice 10), so that on a busy machine the
-/// tick loop and its workers win a core from it; it only has to keep up on average.
+/// Puts the calling thread in the idle scheduling class (`SCHED_IDLE`; nice 10 where that is
+/// refused): it runs on what the tick and other work leave of the cores and never preempts
+/// the tick when a frame wakes it. With nice 10 alone, each wake-up at 20 Hz could take the
+/// tick's core for a time slice (the record stage's p99 was 2.5 ms, at 100 Hz 0.17 ms).
 fn yield_to_the_tick() {
-    // SAFETY: setpriority on this thread's own id; no memory is involved.
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: plain system calls on the calling thread (pid 0 / its own tid); `param` lives
+    // across the call.
     unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+        if libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) != 0 {
+            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+            libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+        }
     }
 }
 
