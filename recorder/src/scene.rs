@@ -430,7 +430,11 @@ mod tests {
                     let j = i as u32 + k;
                     r.sensing.position = Point2::new(2.5 * i as f64, f64::from(k) * 0.3);
                     r.mode = j % 4;
-                    r.flags = if j % 5 == 0 { FLAG_AGENT_DOWN } else { 0 };
+                    r.flags = if j.is_multiple_of(5) {
+                        FLAG_AGENT_DOWN
+                    } else {
+                        0
+                    };
                     r.velocity = Point2::new(f64::from(j % 3), 0.5);
                     r.command = Point2::new(0.0, f64::from(j % 2));
                     r

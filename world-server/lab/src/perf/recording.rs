@@ -130,7 +130,7 @@ pub fn rows(
             .recorder
             .as_ref()
             .ok_or("a recorded run reports its recording")?;
-        let stage = s.stage_us.as_ref().and_then(|st| st.record.clone());
+        let stage = s.stage_us.as_ref().and_then(|st| st.record);
         rows.push(RecordingRow {
             robots: spec.robots,
             seconds: spec.seconds,
