@@ -33,7 +33,7 @@ pub enum Behind {
 }
 
 /// Frame buffers in the pool for `robots` robots: as many as fit in 8 MiB, between 4 and
-/// 32 (at 1,024 robots 21, 0.21 s at 100 Hz; at 10 robots 32).
+/// 32 (a frame is 392 bytes per robot: at 1,024 robots 20, 0.2 s at 100 Hz; at 10 robots 32).
 pub fn pool_frames(robots: usize) -> usize {
     (POOL_BYTES / (std::mem::size_of::<RobotFrame>() * robots.max(1))).clamp(4, 32)
 }
@@ -253,6 +253,13 @@ mod tests {
             ticks: Vec::new(),
         };
         (ThreadedRecording::start(w, 3, behind).unwrap(), gate)
+    }
+
+    #[test]
+    fn the_pool_holds_a_fifth_of_a_second_of_a_1024_robot_run_at_100_hz() {
+        assert_eq!(std::mem::size_of::<RobotFrame>(), 392);
+        assert_eq!(pool_frames(1024), 20);
+        assert_eq!((pool_frames(10), pool_frames(100_000)), (32, 4));
     }
 
     /// With the thread held up, the frames beyond the pool are dropped and counted; the
