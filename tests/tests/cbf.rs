@@ -140,15 +140,18 @@ fn cbf_processes_give_the_in_process_digest() {
 /// The crowd of the issue that found robust-nsb's contacts (`world-server maps --family crowd
 /// --seed 4242`, map 0: 32 robots). Before its safety filter robust-nsb brought all 32 in
 /// with 808 robot-robot contact events, closest centres 0.87, never at rest.
-#[test]
-fn robust_nsb_brings_a_crowd_in_without_contact_and_at_rest() {
+/// robust-nsb on the first crowd map `world-server maps --family crowd ARGS` writes,
+/// in-process: the run's summary, after checking it has `robots` robots and no contact.
+fn robust_nsb_on_a_crowd(
+    args: &[&str],
+    robots: usize,
+) -> rendezvous_engine::run::summary::RunSummary {
     let tmp = Scratch::new("cbf-crowd");
     let maps = tmp.path("maps");
     succeed(
         tool("world-server")
-            .args([
-                "maps", "--family", "crowd", "--count", "1", "--seed", "4242",
-            ])
+            .args(["maps", "--family", "crowd", "--count", "1"])
+            .args(args)
             .arg("--out")
             .arg(&maps),
     );
@@ -158,12 +161,18 @@ fn robust_nsb_brings_a_crowd_in_without_contact_and_at_rest() {
     };
     let sc = Scenario::load(&maps.join("crowd-000.toml"), &overrides).unwrap();
     let s = run_in_process(&sc);
-    assert_eq!(s.robots, 32);
+    assert_eq!(s.robots, robots);
     assert_eq!(
         (s.collisions.robot_robot, s.collisions.robot_obstacle),
         (0, 0),
         "contacts"
     );
+    s
+}
+
+#[test]
+fn robust_nsb_brings_a_crowd_in_without_contact_and_at_rest() {
+    let s = robust_nsb_on_a_crowd(&["--seed", "4242"], 32);
     // The filter keeps centres 0.6 d = 1.2 apart (contact is below 1.0).
     assert!(
         s.min_robot_distance.unwrap() > 1.2 - 1e-6,
@@ -171,5 +180,18 @@ fn robust_nsb_brings_a_crowd_in_without_contact_and_at_rest() {
         s.min_robot_distance
     );
     assert!(s.all_reached && s.settling.settled, "{} in", s.reached);
+    assert_eq!(s.outcome, Outcome::Success);
+}
+
+/// A 128-robot crowd (`world-server maps --family crowd --robots 128 --seed 1`, map 0; the
+/// `crowd-128` family's first map): every robot in, no contact, and at rest. Before
+/// 2026-12-24 robust-nsb brought all 128 in but never settled: the crowd at rest reaches past
+/// the fixed `4 d` zone in which the goal velocity is summed, and 30 robots at its rim kept
+/// sliding round it (docs/controllers.md, rule 8).
+#[test]
+fn a_128_robot_crowd_comes_to_rest_with_robust_nsb() {
+    let s = robust_nsb_on_a_crowd(&["--robots", "128", "--seed", "1"], 128);
+    assert!(s.all_reached, "{} in", s.reached);
+    assert!(s.settling.settled, "the crowd did not come to rest");
     assert_eq!(s.outcome, Outcome::Success);
 }

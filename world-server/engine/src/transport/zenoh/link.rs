@@ -219,9 +219,11 @@ impl Ports for ZenohAgents {
         let shown = roster::not_joined(&self.robots);
         let how = if self.opts.external {
             format!(
-                " (an agent joins with: robot-agent --connect {} --run {} --id K, its host \
+                " (an agent joins with: robot-agent --connect {} --run {} --id K{}, its host \
                  being this server's address as the agent reaches it)",
-                self.opts.listen, self.opts.process.run
+                self.opts.listen,
+                self.opts.process.run,
+                agent_security_flags(&self.opts)
             )
         } else {
             String::new()
@@ -231,6 +233,23 @@ impl Ports for ZenohAgents {
             self.opts.process.join_timeout
         ))
     }
+}
+
+/// The flags an external agent needs besides `--connect` for this server's TLS and
+/// credentials, for the hint of a join that timed out.
+fn agent_security_flags(opts: &ZenohOptions) -> String {
+    let sec = &opts.security;
+    let mut flags = String::new();
+    if opts.listen.starts_with("tls/") {
+        flags.push_str(" --tls-ca CA.pem");
+    }
+    if sec.tls_client_ca.is_some() {
+        flags.push_str(" --tls-cert AGENT.pem --tls-key AGENT.key");
+    }
+    if sec.users.is_some() {
+        flags.push_str(" --zenoh-user USER --zenoh-password-file FILE");
+    }
+    flags
 }
 
 impl AgentLink for ZenohAgents {
