@@ -3,43 +3,19 @@
 //! The ages go into per-robot histograms of fixed size (about 2.4 KB a robot), not a list
 //! of every sample: a list grew by 8 bytes per robot and tick, 200 KB/s at 256 robots and
 //! 100 Hz, which the soak (`world-server soak`) measured as the server's memory growing
-//! without end. Buckets: exact up to 16, then 8 per power of two, so a quantile is within
-//! 6.25% of the sample it stands for (ages in ticks below 16 exactly); max and mean exact.
+//! without end. Buckets: those of `sim/log_buckets.rs` (exact below 16, then 8 per power
+//! of two, a quantile within 6.25%); max and mean exact.
 
 use super::RunError;
 use super::observe::{Observer, WallClock};
 use super::summary::{Latency, RunSummary, StalenessSummary};
 use crate::sim::TickView;
 
-/// Sub-buckets per power of two (as bits): 8.
-const SUB_BITS: u32 = 3;
-const SUB: usize = 1 << SUB_BITS;
+use crate::sim::log_buckets::{bucket, buckets_below_bit, quantile};
+
 /// Values up to 2^40 (ticks, or nanoseconds up to 18 minutes); larger ones land in the last
 /// bucket (their max is still exact).
-const TOP_BIT: usize = 40;
-const BUCKETS: usize = (TOP_BIT - SUB_BITS as usize + 1) * SUB;
-
-/// The bucket of `v`: exact below [`SUB`] * 2, then [`SUB`] buckets per power of two.
-fn bucket(v: u64) -> usize {
-    if v < SUB as u64 {
-        return v as usize;
-    }
-    let octave = 63 - v.leading_zeros();
-    let shift = octave - SUB_BITS;
-    let sub = ((v >> shift) as usize) & (SUB - 1);
-    ((shift as usize + 1) * SUB + sub).min(BUCKETS - 1)
-}
-
-/// The value bucket `b` stands for: itself where buckets are one wide, else its midpoint.
-fn value(b: usize) -> f64 {
-    if b < SUB {
-        return b as f64;
-    }
-    let shift = (b / SUB - 1) as i32;
-    let low = ((SUB + b % SUB) as f64) * 2f64.powi(shift);
-    let width = 2f64.powi(shift);
-    if width <= 1.0 { low } else { low + width / 2.0 }
-}
+const BUCKETS: usize = buckets_below_bit(40);
 
 /// One figure's histogram: counts per bucket, with the exact sum and max.
 #[derive(Clone)]
@@ -61,7 +37,7 @@ impl Histogram {
     }
 
     fn record(&mut self, v: u64) {
-        let c = &mut self.counts[bucket(v)];
+        let c = &mut self.counts[bucket(v, BUCKETS)];
         *c = c.saturating_add(1);
         self.samples += 1;
         self.sum += v as f64;
@@ -84,19 +60,9 @@ impl Merged<'_> {
     /// The `q` quantile: the value of the bucket holding the sample of rank `ceil(q n)`, at
     /// most the maximum.
     fn quantile(&self, q: f64) -> f64 {
-        let n = self.samples();
-        if n == 0 {
-            return 0.0;
-        }
-        let rank = ((q * n as f64).ceil() as u64).clamp(1, n);
-        let mut seen = 0u64;
-        for b in 0..BUCKETS {
-            seen += self.0.iter().map(|h| u64::from(h.counts[b])).sum::<u64>();
-            if seen >= rank {
-                return value(b).min(self.max() as f64);
-            }
-        }
-        self.max() as f64
+        quantile(self.samples(), self.max(), q, BUCKETS, |b| {
+            self.0.iter().map(|h| u64::from(h.counts[b])).sum()
+        })
     }
 
     /// p50, p99 and max, each divided by `unit`.
@@ -168,22 +134,6 @@ impl Observer for Staleness {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ages_below_sixteen_are_exact_and_larger_ones_within_a_sixteenth() {
-        for v in 0..16u64 {
-            assert_eq!(value(bucket(v)), v as f64, "{v}");
-        }
-        for v in [17u64, 100, 1_000, 12_345, 1 << 30, 999_999_999] {
-            let got = value(bucket(v));
-            assert!((got - v as f64).abs() <= v as f64 / 16.0, "{v}: {got}");
-        }
-        assert_eq!(
-            bucket(u64::MAX),
-            BUCKETS - 1,
-            "beyond 2^40: the last bucket"
-        );
-    }
 
     /// The quantiles of a known set: 98 ages of 1 tick, one of 2 and one of 40; merged
     /// histograms read as one; no sample reads as zeros.

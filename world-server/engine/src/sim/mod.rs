@@ -8,6 +8,7 @@ pub mod digest;
 pub mod fault_models;
 pub mod faults;
 pub(crate) mod grid;
+pub(crate) mod log_buckets;
 pub mod metrics;
 pub mod pipeline;
 pub(crate) mod realtime;

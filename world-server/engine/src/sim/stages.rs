@@ -9,8 +9,8 @@
 //! memory. A disabled [`StageTimes::off`] reads no clock at all (the bench's baseline for
 //! the overhead of the timings themselves).
 //!
-//! Precision: 8 buckets per power of two, so a reported quantile is the midpoint of a
-//! bucket at most 12.5% wide (within 6.25% of the true sample), exact below 8 ns.
+//! Precision: the buckets of `sim/log_buckets.rs`, 8 per power of two, so a reported
+//! quantile is within 6.25% of the true sample, exact below 16 ns.
 
 use serde::Serialize;
 use std::time::Instant;
@@ -48,11 +48,10 @@ impl Stage {
 
 const STAGES: usize = 7;
 
-/// Sub-buckets per power of two (as bits): 8.
-const SUB_BITS: u32 = 3;
-const SUB: usize = 1 << SUB_BITS;
-/// Buckets for every `u64` nanosecond count: 8 exact ones, then 8 per octave up to 2^64.
-const BUCKETS: usize = (64 - SUB_BITS as usize + 1) * SUB;
+use super::log_buckets::{bucket, buckets_below_bit, quantile};
+
+/// Buckets for every `u64` nanosecond count (`sim/log_buckets.rs`).
+const BUCKETS: usize = buckets_below_bit(64);
 
 /// A histogram of durations in nanoseconds over fixed logarithmic buckets.
 #[derive(Clone)]
@@ -74,30 +73,9 @@ impl Default for LogHistogram {
     }
 }
 
-/// The bucket of `ns`: exact below [`SUB`], then [`SUB`] buckets per power of two.
-fn bucket(ns: u64) -> usize {
-    if ns < SUB as u64 {
-        return ns as usize;
-    }
-    let octave = 63 - ns.leading_zeros();
-    let shift = octave - SUB_BITS;
-    let sub = ((ns >> shift) as usize) & (SUB - 1);
-    (shift as usize + 1) * SUB + sub
-}
-
-/// The midpoint of bucket `b`, in nanoseconds.
-fn midpoint(b: usize) -> f64 {
-    if b < SUB {
-        return b as f64;
-    }
-    let shift = (b / SUB - 1) as i32;
-    let low = ((SUB + b % SUB) as f64) * 2f64.powi(shift);
-    low + 2f64.powi(shift) / 2.0
-}
-
 impl LogHistogram {
     pub fn record(&mut self, ns: u64) {
-        self.counts[bucket(ns)] += 1;
+        self.counts[bucket(ns, BUCKETS)] += 1;
         self.samples += 1;
         self.total_ns = self.total_ns.saturating_add(ns);
         self.max_ns = self.max_ns.max(ns);
@@ -107,20 +85,9 @@ impl LogHistogram {
         self.samples
     }
 
-    /// The `q` quantile (0..=1) in nanoseconds: its bucket's midpoint, at most the maximum.
+    /// The `q` quantile (0..=1) in nanoseconds: its bucket's value, at most the maximum.
     pub fn quantile_ns(&self, q: f64) -> f64 {
-        if self.samples == 0 {
-            return 0.0;
-        }
-        let rank = ((q * self.samples as f64).ceil() as u64).clamp(1, self.samples);
-        let mut seen = 0;
-        for (b, &c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen >= rank {
-                return midpoint(b).min(self.max_ns as f64);
-            }
-        }
-        self.max_ns as f64
+        quantile(self.samples, self.max_ns, q, BUCKETS, |b| self.counts[b])
     }
 
     /// p50, p99, max and mean, in microseconds.
@@ -279,23 +246,6 @@ impl StageTimes {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn buckets_are_monotone_and_tight() {
-        let mut last = 0;
-        for ns in (0..100_000u64).chain([u64::MAX / 2, u64::MAX]) {
-            let b = bucket(ns);
-            assert!(b >= last && b < BUCKETS, "{ns}: {b}");
-            last = b;
-            if ns > 0 {
-                let m = midpoint(b);
-                assert!(
-                    (m - ns as f64).abs() <= ns as f64 * 0.0625 + 0.5,
-                    "{ns}: {m}"
-                );
-            }
-        }
-    }
 
     #[test]
     fn quantiles_come_from_the_buckets() {
