@@ -159,16 +159,17 @@ impl<W: FrameWriter> ThreadedRecording<W> {
     }
 
     fn join_error(&mut self) -> WriteError {
-        self.frames = None;
-        match self.thread.take().map(JoinHandle::join) {
-            Some(Ok(Err(e))) => e,
-            Some(Err(_)) => panicked(),
-            _ => stopped(),
-        }
+        self.stop().err().unwrap_or_else(stopped)
     }
 
     /// Waits until every frame handed over is written; the writer back.
     pub fn join(mut self) -> Result<W, WriteError> {
+        self.stop()
+    }
+
+    /// Closes the queue and waits for the thread: its writer, or why it ended (`stopped`
+    /// when it was already joined).
+    fn stop(&mut self) -> Result<W, WriteError> {
         self.frames = None;
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
@@ -180,10 +181,7 @@ impl<W: FrameWriter> ThreadedRecording<W> {
 
 impl<W: FrameWriter> Drop for ThreadedRecording<W> {
     fn drop(&mut self) {
-        self.frames = None;
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
+        let _ = self.stop();
     }
 }
 

@@ -468,7 +468,8 @@ fn find_program(program: &str) -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
-fn agent_bin(given: Option<&Path>) -> Result<PathBuf, CliError> {
+/// The agent program: `given`, or `robot-agent` next to this executable; it must exist.
+pub(super) fn agent_bin(given: Option<&Path>) -> Result<PathBuf, CliError> {
     let bin = match given {
         Some(b) => b.to_path_buf(),
         None => super::sibling("robot-agent").ok_or_else(|| {

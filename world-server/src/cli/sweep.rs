@@ -172,13 +172,7 @@ fn execution(r: &SweepRequest) -> Result<Execution, CliError> {
                     b.display()
                 )));
             }
-            None => super::sibling("robot-agent")
-                .filter(|b| b.is_file())
-                .ok_or_else(|| {
-                    CliError::Failed(
-                        "robot-agent not found next to world-server; give --agent-bin".into(),
-                    )
-                })?,
+            None => super::plan::agent_bin(None)?,
         }),
         AgentsMode::External => {
             return Err(CliError::BadInput(

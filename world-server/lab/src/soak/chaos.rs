@@ -105,10 +105,7 @@ pub fn kill(pid: u32) {
 
 /// Kills the recorder among `children`; `false` when there is none to kill.
 pub fn kill_recorder(children: &[Child]) -> bool {
-    let Some(pid) = children.iter().find_map(|c| match *c {
-        Child::Recorder { pid } => Some(pid),
-        Child::Agent { .. } => None,
-    }) else {
+    let Some(pid) = super::procfs::recorder_pid(children) else {
         return false;
     };
     kill(pid);

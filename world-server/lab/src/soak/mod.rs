@@ -463,10 +463,7 @@ fn await_start(spec: &SoakSpec, run: &RunId, server: &mut Server) -> Result<Inst
 }
 
 fn sample(t: f64, server: u32, children: &[procfs::Child], prefix: &str, root: &Path) -> Sample {
-    let recorder = children.iter().find_map(|c| match c {
-        procfs::Child::Recorder { pid } => Some(*pid),
-        procfs::Child::Agent { .. } => None,
-    });
+    let recorder = procfs::recorder_pid(children);
     let (shm_bytes, shm_files) = procfs::shm_usage(prefix, root);
     Sample {
         t,

@@ -25,6 +25,14 @@ pub enum Child {
     Recorder { pid: u32 },
 }
 
+/// The recorder's pid among `children`, if it runs.
+pub fn recorder_pid(children: &[Child]) -> Option<u32> {
+    children.iter().find_map(|c| match *c {
+        Child::Recorder { pid } => Some(pid),
+        Child::Agent { .. } => None,
+    })
+}
+
 /// The children of `parent` that belong to run `run` (`--run RUN` on their command line).
 pub fn run_children(parent: u32, run: &str) -> Vec<Child> {
     let Ok(entries) = std::fs::read_dir("/proc") else {

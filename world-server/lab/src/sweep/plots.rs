@@ -176,7 +176,7 @@ pub fn draw(
 }
 
 /// The share of `metric` over `rows`, `None` without rows.
-fn share<'a>(metric: Metric, rows: impl IntoIterator<Item = &'a Row>) -> Option<f64> {
+pub(super) fn share<'a>(metric: Metric, rows: impl IntoIterator<Item = &'a Row>) -> Option<f64> {
     let (ok, n) = rows.into_iter().fold((0usize, 0usize), |(ok, n), r| {
         (ok + metric.of(&r.stats) as usize, n + 1)
     });

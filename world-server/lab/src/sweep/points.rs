@@ -170,7 +170,7 @@ pub fn points(rows: &[Row], axes: &[AxisDef]) -> Vec<Point> {
         .into_iter()
         .map(|((controller, values), rs)| {
             let n = rs.len();
-            let share = |m: Metric| rs.iter().filter(|r| m.of(&r.stats)).count() as f64 / n as f64;
+            let share = |m: Metric| super::plots::share(m, rs.iter().copied()).unwrap_or(0.0);
             Point {
                 controller,
                 values,

@@ -5,7 +5,7 @@
 //! listen endpoint may face other hosts without `--insecure`.
 //!
 //! Everything here runs before a run starts (bad flags and unreadable files exit 2); the
-//! router itself is configured from [`ServerSecurity::entries`] in `session.rs`.
+//! router itself is configured from [`ServerSecurity::router_entries`] in `session.rs`.
 
 use robot_agent::zenoh_config::{self, Entry, Pem};
 use std::path::PathBuf;
