@@ -28,6 +28,54 @@ impl Point2 {
     pub fn distance(self, other: Point2) -> f64 {
         (self.x - other.x).hypot(self.y - other.y)
     }
+
+    /// `self.distance(other) <= r`, to the bit, without the `hypot` call where the squared
+    /// distance already decides it (see [`decided_by_square`]).
+    pub fn within(self, other: Point2, r: f64) -> bool {
+        let (dx, dy) = (self.x - other.x, self.y - other.y);
+        match decided_by_square(dx, dy, r) {
+            Some(near) => near,
+            None => dx.hypot(dy) <= r,
+        }
+    }
+
+    /// `Some(self.distance(other))` (the same bits) when it may be `<= r`; `None` when it is
+    /// certainly larger. A neighbour search over grid cells discards most candidates with
+    /// it without paying for their `hypot`.
+    pub fn distance_if_within(self, other: Point2, r: f64) -> Option<f64> {
+        let (dx, dy) = (self.x - other.x, self.y - other.y);
+        match decided_by_square(dx, dy, r) {
+            Some(false) => None,
+            _ => Some(dx.hypot(dy)),
+        }
+    }
+
+    /// `self.norm() <= r`, to the bit, as [`within`](Self::within).
+    pub fn norm_within(self, r: f64) -> bool {
+        self.within(Point2::ZERO, r)
+    }
+}
+
+/// Whether `hypot(dx, dy) <= r` is already decided by `dx^2 + dy^2` against `r^2`: the
+/// square is within a few units in the last place of the exact one and `hypot` within one
+/// of the exact distance, so outside a relative band of 1e-12 around `r^2` both sides agree;
+/// inside it, or outside the range where squares are exact enough (tiny, huge, negative or
+/// not finite), `None` and the caller asks `hypot`. The run's digests depend on every such
+/// comparison, which is why it is exact rather than merely close.
+fn decided_by_square(dx: f64, dy: f64, r: f64) -> Option<bool> {
+    const BAND: f64 = 1e-12;
+    let r2 = r * r;
+    if !(r > 0.0 && (1e-280..=1e280).contains(&r2)) {
+        return None;
+    }
+    let s = dx * dx + dy * dy;
+    if s < r2 * (1.0 - BAND) {
+        Some(true)
+    } else if s > r2 * (1.0 + BAND) {
+        Some(false)
+    } else {
+        None
+    }
 }
 
 impl From<[f64; 2]> for Point2 {
@@ -39,5 +87,65 @@ impl From<[f64; 2]> for Point2 {
 impl From<Point2> for [f64; 2] {
     fn from(p: Point2) -> Self {
         [p.x, p.y]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small seeded generator (no dev-dependency for one test).
+    fn next(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn within_agrees_with_hypot_to_the_bit_at_and_near_the_boundary() {
+        let mut st = 7u64;
+        let mut undecided = 0;
+        for k in 0..400_000 {
+            let a = Point2::new(next(&mut st) * 400.0, next(&mut st) * 400.0);
+            let r = 0.5 + next(&mut st) * 8.0;
+            let ang = next(&mut st) * std::f64::consts::TAU;
+            // A third within a few ulps of the circle, a third at the edge of the band the
+            // squares decide outside of, a third anywhere around it.
+            let d = match k % 3 {
+                0 => r * (1.0 + (next(&mut st) - 0.5) * 1e-14),
+                1 => r * (1.0 + (next(&mut st) - 0.5) * 4e-12),
+                _ => r * 3.0 * next(&mut st),
+            };
+            let b = Point2::new(a.x + d * ang.cos(), a.y + d * ang.sin());
+            let exact = a.distance(b);
+            assert_eq!(a.within(b, r), exact <= r, "{a:?} {b:?} {r}");
+            match a.distance_if_within(b, r) {
+                Some(got) => assert_eq!(got.to_bits(), exact.to_bits()),
+                None => assert!(exact > r, "{a:?} {b:?} {r}"),
+            }
+            let v = Point2::new(b.x - a.x, b.y - a.y);
+            assert_eq!(v.norm_within(r), v.norm() <= r);
+            if k % 3 == 2 {
+                undecided += usize::from(decided_by_square(v.x, v.y, r).is_none());
+            }
+        }
+        // Away from the circle the squares decide (hypot is the rare case).
+        assert!(undecided < 10, "{undecided}");
+    }
+
+    #[test]
+    fn odd_radii_fall_back_to_hypot() {
+        let (a, b) = (Point2::new(0.0, 0.0), Point2::new(3.0, 4.0));
+        assert!(!a.within(b, -1.0));
+        assert!(a.within(b, f64::INFINITY));
+        assert!(!a.within(b, f64::NAN));
+        assert!(a.within(b, 5.0));
+        assert!(!a.within(b, 5.0 - 1e-15));
+        let far = Point2::new(1e200, 1e200);
+        assert!(!a.within(far, 1e3));
+        assert!(a.within(far, 1e201));
+        assert_eq!(a.distance_if_within(b, 4.0), None);
+        assert_eq!(a.distance_if_within(b, 5.0), Some(5.0));
     }
 }

@@ -13,8 +13,9 @@
 //! hidden:
 //! - with 2 threads, each hand-off to the rayon pool from the tick loop's thread goes
 //!   through rayon's injector queue (crossbeam-deque), which allocates one block of 63 job
-//!   slots per 63 hand-offs: at most `3 * 64 / 63 + 1` per window (sense, exchange and
-//!   integrate hand off once per tick), all of one size;
+//!   slots per 63 hand-offs: at most `4 * 64 / 63 + 1` per window (sense, exchange,
+//!   integrate and the observers' pass, the digest beside settling, hand off once per
+//!   tick), all of one size;
 //! - `orca` calls `dodgy_2d`, which builds its ORCA lines in fresh `Vec`s per robot and
 //!   tick: its counts are printed, not asserted.
 
@@ -167,8 +168,8 @@ fn allowed(name: &str, threads: usize) -> Option<u64> {
     match (name, threads) {
         ("orca", _) => None,
         (_, 1) => Some(0),
-        // Rayon's injector: one block per 63 hand-offs, three hand-offs per tick.
-        _ => Some(3 * 64 / 63 + 1),
+        // Rayon's injector: one block per 63 hand-offs, four hand-offs per tick.
+        _ => Some(4 * 64 / 63 + 1),
     }
 }
 

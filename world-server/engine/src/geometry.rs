@@ -111,12 +111,14 @@ impl Obstacle {
         }
     }
 
-    /// Distance from `p` to this obstacle's bounding box (0 inside it): a lower bound on
-    /// the distance to the obstacle.
-    fn box_distance(&self, p: Point2) -> f64 {
+    /// Whether `p` is farther than `bound` from this obstacle's bounding box (distance 0
+    /// inside it), so farther from the obstacle too: `hypot(dx, dy) > bound`, to the bit,
+    /// without the `hypot` where the squares decide it, and none at all for an unbounded
+    /// search (sensing asks for the nearest obstacle at any distance).
+    fn box_beyond(&self, p: Point2, bound: f64) -> bool {
         let dx = (self.lo.x - p.x).max(0.0).max(p.x - self.hi.x);
         let dy = (self.lo.y - p.y).max(0.0).max(p.y - self.hi.y);
-        dx.hypot(dy)
+        bound != f64::INFINITY && !Point2::new(dx, dy).norm_within(bound)
     }
 
     /// Closest boundary point, outward normal and signed distance.
@@ -196,7 +198,7 @@ impl ObstacleMap {
         let mut best: Option<Nearest> = None;
         for (i, o) in self.obstacles.iter().enumerate() {
             let bound = best.map_or(max_distance, |b| b.distance.min(max_distance));
-            if o.box_distance(p) > bound {
+            if o.box_beyond(p, bound) {
                 continue;
             }
             let (point, normal, distance) = o.nearest(p);

@@ -78,6 +78,20 @@ impl Workers {
     pub fn pool_for(&self, robots: usize) -> Option<&rayon::ThreadPool> {
         self.pool.as_deref().filter(|_| robots >= 2 * self.chunk)
     }
+
+    /// Runs `f` once: inside the pool with `Some(chunk)` when `robots` robots are worth
+    /// spreading (rayon's parallel iterators in `f` then run on the pool's threads), on the
+    /// calling thread with `None` otherwise. Several parallel loops in one `f` cost one
+    /// hand-off to the pool, which is what a tick pays for most.
+    pub fn run<R: Send>(&self, robots: usize, f: impl FnOnce(Option<usize>) -> R + Send) -> R {
+        match self.pool_for(robots) {
+            Some(pool) => {
+                let chunk = self.chunk;
+                pool.install(|| f(Some(chunk)))
+            }
+            None => f(None),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -92,6 +106,11 @@ mod tests {
         assert!(w.pool_for(2 * CHUNK - 1).is_none());
         assert_eq!(Workers::new(1).unwrap().threads(), 1);
         assert!(Workers::serial().pool_for(1_000_000).is_none());
-        assert!(w.with_chunk(2).pool_for(4).is_some());
+        assert!(w.clone().with_chunk(2).pool_for(4).is_some());
+        // `run` says which: in the pool (a worker thread) or on the caller.
+        let on_pool = |w: &Workers, n| w.run(n, |c| (c, rayon::current_thread_index().is_some()));
+        assert_eq!(on_pool(&w, 2 * CHUNK), (Some(CHUNK), true));
+        assert_eq!(on_pool(&w, 10), (None, false));
+        assert_eq!(on_pool(&Workers::serial(), 1_000_000), (None, false));
     }
 }

@@ -19,7 +19,7 @@ use crate::sim::{Simulation, StepError};
 use crate::transport::run_dir::RunDir;
 use crate::transport::{AgentLink, LinkError};
 use frames::FrameRecorder;
-use observe::{AgentCounts, Observers, ProgressObserver};
+use observe::{AgentCounts, Beside, Observers, ProgressObserver};
 use outcome_observers::{ContactObserver, SettlingObserver};
 use pacing::Pacer;
 use recorder::RecordOptions;
@@ -299,10 +299,14 @@ fn observers<'a>(
     let scenario = &plan.scenario;
     let n = scenario.robot_count();
     let mut o = Observers::default();
-    o.add(Digest::default());
+    let settling = SettlingObserver::new(scenario, plan.stop_when, plan.workers.clone());
+    o.add(Beside::new(
+        Digest::default(),
+        settling,
+        plan.workers.clone(),
+    ));
     o.add(AgentCounts::new(n));
     o.add(agent_failure::AgentFailures::new(n));
-    o.add(SettlingObserver::new(scenario, plan.stop_when));
     o.add(ContactObserver::new(scenario));
     if !plan.lockstep() {
         o.add(Staleness::new(n));

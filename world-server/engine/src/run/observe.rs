@@ -12,6 +12,7 @@ use crate::sim::TickView;
 use crate::sim::digest::Digest;
 use crate::sim::stages::{Stage, StageTimes};
 use crate::transport::LinkEventKind;
+use crate::workers::Workers;
 
 /// Wall-clock facts of the run so far, which the simulation itself does not know.
 #[derive(Debug, Clone, Copy, Default)]
@@ -71,6 +72,42 @@ impl<'a> Observers<'a> {
     /// Some observer asks to end the run now.
     pub fn wants_stop(&self) -> bool {
         self.0.iter().any(|(o, _)| o.wants_stop())
+    }
+}
+
+/// Two observers that may run side by side on the run's threads: each sees the same view
+/// and keeps its own figures, so the order does not matter (summaries in the order given).
+/// The trajectory digest is one long sequential hash: beside the settling pass it takes
+/// one thread while the other works through the robots, instead of holding up the tick.
+pub struct Beside<A, B> {
+    a: A,
+    b: B,
+    workers: Workers,
+}
+
+impl<A: Observer + Send, B: Observer + Send> Beside<A, B> {
+    pub fn new(a: A, b: B, workers: Workers) -> Self {
+        Self { a, b, workers }
+    }
+}
+
+impl<A: Observer + Send, B: Observer + Send> Observer for Beside<A, B> {
+    fn observe(&mut self, view: &TickView<'_>, wall: &WallClock) -> Result<(), RunError> {
+        let (a, b) = (&mut self.a, &mut self.b);
+        let (ra, rb) = self.workers.run(view.positions.len(), |par| match par {
+            Some(_) => rayon::join(|| a.observe(view, wall), || b.observe(view, wall)),
+            None => (a.observe(view, wall), b.observe(view, wall)),
+        });
+        ra.and(rb)
+    }
+
+    fn summarise(&self, s: &mut RunSummary) {
+        self.a.summarise(s);
+        self.b.summarise(s);
+    }
+
+    fn wants_stop(&self) -> bool {
+        self.a.wants_stop() || self.b.wants_stop()
     }
 }
 

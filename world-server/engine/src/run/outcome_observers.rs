@@ -8,6 +8,7 @@ use crate::scenario::Scenario;
 use crate::sim::TickView;
 use crate::sim::classify::ContactTally;
 use crate::sim::settling::{SettleParams, Settling, StopWhen};
+use crate::workers::Workers;
 use shared_types::Point2;
 
 /// Settling over the states the steps led to, and whether `--stop-when` is met there.
@@ -20,14 +21,13 @@ pub struct SettlingObserver {
     stop_when: StopWhen,
     /// Whether every robot is inside the reach radius in the state the last step led to.
     all_in: bool,
-    applied: Vec<Point2>,
     final_positions: Vec<Point2>,
-    rendezvous: Point2,
-    reach_radius: f64,
+    /// The threads each tick's pass over the robots is spread over.
+    workers: Workers,
 }
 
 impl SettlingObserver {
-    pub fn new(scenario: &Scenario, stop_when: StopWhen) -> Self {
+    pub fn new(scenario: &Scenario, stop_when: StopWhen, workers: Workers) -> Self {
         let params = SettleParams::new(
             scenario.rendezvous,
             scenario.reach_radius,
@@ -40,10 +40,8 @@ impl SettlingObserver {
             settling: Settling::new(&scenario.positions, params),
             stop_when,
             all_in: all_within(&scenario.positions, rendezvous, reach_radius),
-            applied: vec![Point2::ZERO; scenario.robot_count()],
             final_positions: scenario.positions.clone(),
-            rendezvous,
-            reach_radius,
+            workers,
         }
     }
 }
@@ -54,12 +52,13 @@ impl Observer for SettlingObserver {
         if view.last {
             return Ok(());
         }
-        for (a, step) in self.applied.iter_mut().zip(view.robots) {
-            *a = step.velocity;
-        }
         let t = (view.tick + 1) as f64 * view.scenario.dt;
-        self.settling.observe(t, view.moved_to, &self.applied);
-        self.all_in = all_within(view.moved_to, self.rendezvous, self.reach_radius);
+        let settling = &mut self.settling;
+        self.workers.run(view.moved_to.len(), |par| {
+            settling.observe(par, t, view.moved_to, view.velocities)
+        });
+        // Decided as `Metrics` decides consensus, in the same pass.
+        self.all_in = settling.all_in();
         Ok(())
     }
 
@@ -77,12 +76,10 @@ impl Observer for SettlingObserver {
     }
 }
 
-/// Every robot inside the reach radius: consensus in that state, decided as
+/// Every robot inside the reach radius at the start: consensus in that state, decided as
 /// [`crate::sim::metrics::Metrics`] decides it.
 fn all_within(positions: &[Point2], rendezvous: Point2, reach_radius: f64) -> bool {
-    positions
-        .iter()
-        .all(|x| x.distance(rendezvous) <= reach_radius)
+    positions.iter().all(|x| x.within(rendezvous, reach_radius))
 }
 
 /// Contact ticks and distinct pairs, from every sensed state (the final one included).

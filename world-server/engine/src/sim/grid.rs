@@ -14,6 +14,10 @@ pub struct Grid {
     /// `starts[c]..starts[c + 1]` indexes `items` for cell `c`.
     starts: Vec<u32>,
     items: Vec<u32>,
+    /// `item_positions[k]` is the position of robot `items[k]`: a query reads the 3 x 3
+    /// cells' positions from one contiguous run per row instead of gathering them from all
+    /// over the swarm's position array (the cache misses of a 100,000-robot tick).
+    item_positions: Vec<Point2>,
     cell_of: Vec<u32>,
     cursor: Vec<u32>,
 }
@@ -37,6 +41,7 @@ impl Grid {
             ny,
             starts: vec![0; nx * ny + 1],
             items: Vec::new(),
+            item_positions: Vec::new(),
             cell_of: Vec::new(),
             cursor: Vec::new(),
         }
@@ -65,21 +70,25 @@ impl Grid {
         }
         self.items.clear();
         self.items.resize(positions.len(), 0);
+        self.item_positions.clear();
+        self.item_positions.resize(positions.len(), Point2::ZERO);
         self.cursor.clear();
         self.cursor
             .extend_from_slice(&self.starts[..self.nx * self.ny]);
         for (i, &c) in self.cell_of.iter().enumerate() {
             let slot = &mut self.cursor[c as usize];
             self.items[*slot as usize] = i as u32;
+            self.item_positions[*slot as usize] = positions[i];
             *slot += 1;
         }
     }
 }
 
 impl Grid {
-    /// Calls `f` with every robot id in the 3 x 3 cells around `p` (including robots farther
-    /// than the cell size: callers check distances). Ids come in a fixed order.
-    pub fn for_each_near(&self, p: Point2, mut f: impl FnMut(u32)) {
+    /// Calls `f` with every robot id in the 3 x 3 cells around `p` and its position at the
+    /// last [`rebuild`](Self::rebuild) (including robots farther than the cell size: callers
+    /// check distances). Ids come in a fixed order.
+    pub fn for_each_near(&self, p: Point2, mut f: impl FnMut(u32, Point2)) {
         let (cx, cy) = self.coords(p);
         let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(self.nx - 1));
         let (y0, y1) = (cy.saturating_sub(1), (cy + 1).min(self.ny - 1));
@@ -89,8 +98,8 @@ impl Grid {
                 self.starts[row + x0] as usize,
                 self.starts[row + x1 + 1] as usize,
             );
-            for &id in &self.items[a..b] {
-                f(id);
+            for (&id, &q) in self.items[a..b].iter().zip(&self.item_positions[a..b]) {
+                f(id, q);
             }
         }
     }
@@ -117,7 +126,10 @@ mod tests {
         g.rebuild(&pts);
         for (i, p) in pts.iter().enumerate() {
             let mut near = Vec::new();
-            g.for_each_near(*p, |j| near.push(j as usize));
+            g.for_each_near(*p, |j, q| {
+                assert_eq!(q, pts[j as usize]);
+                near.push(j as usize);
+            });
             for (j, q) in pts.iter().enumerate() {
                 if p.distance(*q) < g.cell_size() {
                     assert!(near.contains(&j), "pair {i},{j} missed");

@@ -2,6 +2,7 @@
 
 use crate::sim::sensing::Frame;
 use crate::sim::world::Applied;
+use rayon::prelude::*;
 use shared_types::{Mode, ModeCounts, Point2};
 
 /// Accumulates the run's measurements, tick by tick.
@@ -56,17 +57,29 @@ impl Metrics {
     }
 
     /// Observes the positions at sim time `t`, with the facts the sensing pass gathered.
-    pub fn observe(&mut self, positions: &[Point2], frame: &Frame, t: f64) {
-        for (i, (&d, &x)) in frame.obstacle_distance.iter().zip(positions).enumerate() {
-            self.min_obstacle_distance = self.min_obstacle_distance.min(d);
-            let touching = d < self.radius;
-            if touching && !self.in_obstacle_contact[i] {
-                self.robot_obstacle_contacts += 1;
-            }
-            self.in_obstacle_contact[i] = touching;
-            self.path_length[i] += self.last[i].distance(x);
-            self.last[i] = x;
-        }
+    /// `par`: chunks of that many robots on the current rayon pool (inside
+    /// [`crate::workers::Workers::run`]); the results do not depend on it (each robot's
+    /// figures are its own; the minimum and the counts come out the same in any order).
+    pub fn observe(&mut self, par: Option<usize>, positions: &[Point2], frame: &Frame, t: f64) {
+        let (radius, goal, reach) = (self.radius, self.rendezvous, self.reach_radius);
+        let tally = |c: RobotsMut<'_>| c.observe(radius, goal, reach);
+        let robots = RobotsMut {
+            distance: &frame.obstacle_distance,
+            positions,
+            touching: &mut self.in_obstacle_contact,
+            path: &mut self.path_length,
+            last: &mut self.last,
+            reached: &mut self.reached_flags,
+        };
+        let sum = match par {
+            None => tally(robots),
+            Some(chunk) => robots
+                .par_chunks(chunk)
+                .map(tally)
+                .reduce(Tally::default, Tally::merge),
+        };
+        self.min_obstacle_distance = self.min_obstacle_distance.min(sum.min_obstacle_distance);
+        self.robot_obstacle_contacts += sum.new_obstacle_contacts;
         self.min_robot_distance = self.min_robot_distance.min(frame.min_robot_distance);
         // A contact counts once until it ends: count pairs not in contact last tick.
         let new = frame
@@ -77,10 +90,7 @@ impl Metrics {
         self.robot_robot_contacts += new as u64;
         self.prev_contacts.clone_from(&frame.contacts);
 
-        for (flag, x) in self.reached_flags.iter_mut().zip(positions) {
-            *flag = x.distance(self.rendezvous) <= self.reach_radius;
-        }
-        self.reached_now = self.reached_flags.iter().filter(|r| **r).count();
+        self.reached_now = sum.reached;
         if self.reached_now == positions.len() {
             self.consensus_since.get_or_insert(t);
         } else {
@@ -113,7 +123,7 @@ impl Metrics {
     }
 
     pub fn reached(&self, x: Point2) -> bool {
-        x.distance(self.rendezvous) <= self.reach_radius
+        x.within(self.rendezvous, self.reach_radius)
     }
 
     /// Exact smallest pair distance by brute force, for runs whose robots never came within
@@ -124,6 +134,84 @@ impl Metrics {
                 self.min_robot_distance = self.min_robot_distance.min(p.distance(*q));
             }
         }
+    }
+}
+
+/// What a chunk of robots adds to the tick's figures.
+#[derive(Debug)]
+struct Tally {
+    min_obstacle_distance: f64,
+    new_obstacle_contacts: u64,
+    reached: usize,
+}
+
+impl Default for Tally {
+    fn default() -> Self {
+        Tally {
+            min_obstacle_distance: f64::INFINITY,
+            new_obstacle_contacts: 0,
+            reached: 0,
+        }
+    }
+}
+
+impl Tally {
+    fn merge(a: Tally, b: Tally) -> Tally {
+        Tally {
+            min_obstacle_distance: a.min_obstacle_distance.min(b.min_obstacle_distance),
+            new_obstacle_contacts: a.new_obstacle_contacts + b.new_obstacle_contacts,
+            reached: a.reached + b.reached,
+        }
+    }
+}
+
+/// Robots `k..` of a tick: what was measured of them and their running figures.
+struct RobotsMut<'a> {
+    distance: &'a [f64],
+    positions: &'a [Point2],
+    touching: &'a mut [bool],
+    path: &'a mut [f64],
+    last: &'a mut [Point2],
+    reached: &'a mut [bool],
+}
+
+impl<'a> RobotsMut<'a> {
+    fn observe(self, radius: f64, goal: Point2, reach: f64) -> Tally {
+        let mut t = Tally::default();
+        for (i, (&d, &x)) in self.distance.iter().zip(self.positions).enumerate() {
+            t.min_obstacle_distance = t.min_obstacle_distance.min(d);
+            let touching = d < radius;
+            if touching && !self.touching[i] {
+                t.new_obstacle_contacts += 1;
+            }
+            self.touching[i] = touching;
+            self.path[i] += self.last[i].distance(x);
+            self.last[i] = x;
+            self.reached[i] = x.within(goal, reach);
+            t.reached += usize::from(self.reached[i]);
+        }
+        t
+    }
+
+    /// The same robots in chunks of `chunk`, in order, for rayon.
+    fn par_chunks(self, chunk: usize) -> impl IndexedParallelIterator<Item = RobotsMut<'a>> {
+        self.distance
+            .par_chunks(chunk)
+            .zip(self.positions.par_chunks(chunk))
+            .zip(self.touching.par_chunks_mut(chunk))
+            .zip(self.path.par_chunks_mut(chunk))
+            .zip(self.last.par_chunks_mut(chunk))
+            .zip(self.reached.par_chunks_mut(chunk))
+            .map(
+                |(((((distance, positions), touching), path), last), reached)| RobotsMut {
+                    distance,
+                    positions,
+                    touching,
+                    path,
+                    last,
+                    reached,
+                },
+            )
     }
 }
 
@@ -143,10 +231,10 @@ mod tests {
     fn contacts_count_once_until_they_end() {
         let p = [Point2::new(0.0, 0.0), Point2::new(0.8, 0.0)];
         let mut m = Metrics::new(&p, 0.5, Point2::new(100.0, 100.0), 1.0);
-        m.observe(&p, &frame(&[0.4, 3.0], &[(0, 1)], 0.8), 0.0);
-        m.observe(&p, &frame(&[0.3, 3.0], &[(0, 1)], 0.8), 0.1);
-        m.observe(&p, &frame(&[0.6, 3.0], &[], 0.8), 0.2);
-        m.observe(&p, &frame(&[0.4, 3.0], &[(0, 1)], 0.8), 0.3);
+        m.observe(None, &p, &frame(&[0.4, 3.0], &[(0, 1)], 0.8), 0.0);
+        m.observe(None, &p, &frame(&[0.3, 3.0], &[(0, 1)], 0.8), 0.1);
+        m.observe(None, &p, &frame(&[0.6, 3.0], &[], 0.8), 0.2);
+        m.observe(None, &p, &frame(&[0.4, 3.0], &[(0, 1)], 0.8), 0.3);
         assert_eq!(m.robot_obstacle_contacts, 2);
         assert_eq!(m.robot_robot_contacts, 2);
         assert_eq!(m.min_obstacle_distance, 0.3);
@@ -158,11 +246,11 @@ mod tests {
         let far = [Point2::new(5.0, 0.0)];
         let mut m = Metrics::new(&far, 0.5, Point2::new(0.0, 0.0), 1.0);
         let f = frame(&[f64::INFINITY], &[], f64::INFINITY);
-        m.observe(&near, &f, 1.0);
-        m.observe(&far, &f, 2.0);
+        m.observe(None, &near, &f, 1.0);
+        m.observe(None, &far, &f, 2.0);
         assert_eq!(m.time_to_consensus(), None);
-        m.observe(&near, &f, 3.0);
-        m.observe(&near, &f, 4.0);
+        m.observe(None, &near, &f, 3.0);
+        m.observe(None, &near, &f, 4.0);
         assert_eq!(m.time_to_consensus(), Some(3.0));
         assert!((m.path_length[0] - 15.0).abs() < 1e-12);
     }

@@ -98,7 +98,6 @@ impl<'s> Simulation<'s> {
 
     /// Spreads sensing and integration over `workers` (the trajectory is the same).
     pub fn with_workers(mut self, workers: Workers) -> Self {
-        self.sensor.set_workers(workers.clone());
         self.workers = workers;
         self
     }
@@ -159,9 +158,12 @@ impl<'s> Simulation<'s> {
         let (positions, velocities) = (&self.world.positions, &self.world.velocities);
         self.sensed.copy_from_slice(positions);
         let (sensing, frame) = (&mut self.sensing, &mut self.frame);
-        self.sensor
-            .sense(positions, velocities, &self.map, tick, t, sensing, frame);
-        self.metrics.observe(positions, frame, t);
+        let (sensor, map, metrics) = (&mut self.sensor, &self.map, &mut self.metrics);
+        // One hand-off to the pool for both passes over the robots.
+        self.workers.run(positions.len(), |par| {
+            sensor.sense(par, positions, velocities, map, tick, t, sensing, frame);
+            metrics.observe(par, positions, frame, t);
+        });
         let n = positions.len();
         if n > 1 && n <= EXACT_PAIRS_UP_TO && frame.min_robot_distance.is_infinite() {
             self.metrics.observe_all_pairs(positions);
@@ -261,6 +263,7 @@ impl<'s> Simulation<'s> {
             sim_time: tick as f64 * self.scenario.dt,
             positions: &self.sensed,
             moved_to: &self.world.positions,
+            velocities: &self.world.velocities,
             sensing: &self.sensing,
             frame: &self.frame,
             metrics: &self.metrics,

@@ -10,7 +10,6 @@
 use crate::geometry::ObstacleMap;
 use crate::scenario::RobotSpec;
 use crate::sim::grid::Grid;
-use crate::workers::Workers;
 use rayon::prelude::*;
 use shared_types::{MAX_NEIGHBOURS, Point2, SensedObstacle, Sensing};
 
@@ -28,7 +27,6 @@ pub struct Frame {
 pub struct Sensor {
     grid: Grid,
     spec: RobotSpec,
-    workers: Workers,
     /// One per chunk of robots: what that chunk found, merged in chunk order.
     parts: Vec<Part>,
 }
@@ -58,21 +56,19 @@ impl Sensor {
         Self {
             grid: Grid::new(bounds, cell),
             spec,
-            workers: Workers::serial(),
             parts: Vec::new(),
         }
     }
 
-    /// Senses chunks of robots on `workers`' threads (the results do not depend on it).
-    pub fn set_workers(&mut self, workers: Workers) {
-        self.workers = workers;
-    }
-
     /// Fills `out[i]` with robot `i`'s sensing for `tick` and `frame` with the tick's facts.
     /// `velocities` are the ones the world applied in the last step (zero at tick 0).
+    /// `par`: chunks of that many robots on the current rayon pool (inside
+    /// [`crate::workers::Workers::run`]); `None`, all on this thread. The results do not
+    /// depend on it.
     #[allow(clippy::too_many_arguments)]
     pub fn sense(
         &mut self,
+        par: Option<usize>,
         positions: &[Point2],
         velocities: &[Point2],
         map: &ObstacleMap,
@@ -96,22 +92,18 @@ impl Sensor {
         };
         let dist = &mut frame.obstacle_distance[..];
         let out = &mut out[..n];
-        match self.workers.pool_for(n) {
+        match par {
             None => {
                 self.parts.resize_with(1, Part::default);
                 truth.sense_chunk(0, out, dist, &mut self.parts[0]);
             }
-            Some(pool) => {
-                let chunk = self.workers.chunk();
+            Some(chunk) => {
                 self.parts.resize_with(n.div_ceil(chunk), Part::default);
-                let parts = &mut self.parts;
-                pool.install(|| {
-                    out.par_chunks_mut(chunk)
-                        .zip(dist.par_chunks_mut(chunk))
-                        .zip(parts.par_iter_mut())
-                        .enumerate()
-                        .for_each(|(c, ((o, d), part))| truth.sense_chunk(c * chunk, o, d, part));
-                });
+                out.par_chunks_mut(chunk)
+                    .zip(dist.par_chunks_mut(chunk))
+                    .zip(self.parts.par_iter_mut())
+                    .enumerate()
+                    .for_each(|(c, ((o, d), part))| truth.sense_chunk(c * chunk, o, d, part));
             }
         }
         frame.contacts.clear();
@@ -131,6 +123,8 @@ impl Truth<'_> {
         let range = self.spec.sensing_range;
         let contact = 2.0 * self.spec.radius;
         let pair_limit = self.grid.cell_size();
+        // Candidates farther than both limits are dropped before their `hypot`.
+        let farthest = pair_limit.max(range);
         let positions = self.positions;
         part.contacts.clear();
         part.min_robot_distance = f64::INFINITY;
@@ -159,11 +153,13 @@ impl Truth<'_> {
             // Nearest neighbours, kept sorted by (distance, id) in a fixed-size array.
             let mut near = [(f64::INFINITY, u32::MAX); MAX_NEIGHBOURS];
             let mut count = 0usize;
-            self.grid.for_each_near(x, |j| {
+            self.grid.for_each_near(x, |j, q| {
                 if j as usize == i {
                     return;
                 }
-                let d = x.distance(positions[j as usize]);
+                let Some(d) = x.distance_if_within(q, farthest) else {
+                    return;
+                };
                 if (j as usize) > i && d < pair_limit {
                     part.min_robot_distance = part.min_robot_distance.min(d);
                     if d < contact {
@@ -221,6 +217,7 @@ mod tests {
         let mut frame = Frame::default();
         let vel: Vec<Point2> = (0..pts.len()).map(|k| Point2::new(k as f64, 0.0)).collect();
         sensor.sense(
+            None,
             &pts,
             &vel,
             &ObstacleMap::new(&[]),
@@ -256,7 +253,7 @@ mod tests {
             let mut sensor = Sensor::new(bounds, spec(range));
             let mut out = vec![Sensing::default(); n];
             let mut frame = Frame::default();
-            sensor.sense(&pts, &vec![Point2::ZERO; n], &map, 7, 0.07, &mut out, &mut frame);
+            sensor.sense(None, &pts, &vec![Point2::ZERO; n], &map, 7, 0.07, &mut out, &mut frame);
             for (i, s) in out.iter().enumerate() {
                 prop_assert_eq!(s.position, pts[i]);
                 for q in s.neighbours() {

@@ -15,6 +15,7 @@
 //!
 //! Pure and self-contained: fed positions and applied velocities tick by tick.
 
+use rayon::prelude::*;
 use serde::Serialize;
 use shared_types::Point2;
 
@@ -132,14 +133,18 @@ impl StopWhen {
 #[derive(Debug)]
 pub struct Settling {
     params: SettleParams,
-    /// Applied speeds of the last `window` ticks, per robot (ring, f32 to keep 10^4 robots
-    /// cheap).
-    ring: Vec<Vec<f32>>,
+    /// Each robot's running figures, in robot order.
+    tracks: Vec<Track>,
+    /// Applied speeds of the last `window` ticks, a row of every robot's per tick (f32 to
+    /// keep 10^4 robots cheap; one row is written per tick, contiguous, rather than one
+    /// cache line in each robot's own ring).
+    ring: Vec<f32>,
+    /// Rows in `ring` (the window in ticks), rows filled so far, and the row written next.
+    window: usize,
     ring_len: usize,
     ring_at: usize,
-    effort: Vec<f64>,
-    chatter_sum: Vec<f64>,
-    last_u: Vec<Point2>,
+    /// Whether every robot was within the reach radius after the last observed tick.
+    all_in: bool,
     ticks: u64,
     /// Sim time since which every tick was calm (all in, all slow), if the last one was.
     calm_since: Option<f64>,
@@ -153,8 +158,43 @@ pub struct Settling {
     sample_d: Vec<f32>,
     sample_path: Vec<f64>,
     stride: u64,
-    path: Vec<f64>,
-    last_x: Vec<Point2>,
+}
+
+/// One robot's running figures.
+#[derive(Debug, Clone)]
+struct Track {
+    effort: f64,
+    chatter_sum: f64,
+    last_u: Point2,
+    path: f64,
+    last_x: Point2,
+}
+
+/// What one chunk of robots says of the tick.
+#[derive(Debug, Clone, Copy)]
+struct Calm {
+    /// All in and all slow.
+    calm: bool,
+    all_in: bool,
+    /// The largest distance to the goal.
+    spread: f64,
+}
+
+impl Calm {
+    const START: Calm = Calm {
+        calm: true,
+        all_in: true,
+        spread: 0.0,
+    };
+
+    /// Exact in any order: `and` and `max`.
+    fn merge(a: Calm, b: Calm) -> Calm {
+        Calm {
+            calm: a.calm && b.calm,
+            all_in: a.all_in && b.all_in,
+            spread: a.spread.max(b.spread),
+        }
+    }
 }
 
 impl Settling {
@@ -163,12 +203,21 @@ impl Settling {
         let w = params.window_ticks();
         let mut s = Self {
             params,
-            ring: vec![vec![0.0; w]; n],
+            tracks: positions
+                .iter()
+                .map(|&x| Track {
+                    effort: 0.0,
+                    chatter_sum: 0.0,
+                    last_u: Point2::ZERO,
+                    path: 0.0,
+                    last_x: x,
+                })
+                .collect(),
+            ring: vec![0.0; w * n],
+            window: w,
             ring_len: 0,
             ring_at: 0,
-            effort: vec![0.0; n],
-            chatter_sum: vec![0.0; n],
-            last_u: vec![Point2::ZERO; n],
+            all_in: false,
             ticks: 0,
             calm_since: None,
             calm_ticks: 0,
@@ -178,8 +227,6 @@ impl Settling {
             sample_d: Vec::new(),
             sample_path: Vec::new(),
             stride: params.planned_ticks.div_ceil(TAIL_SAMPLES).max(1),
-            path: vec![0.0; n],
-            last_x: positions.to_vec(),
         };
         // The first sample, one per `stride` planned ticks, and one spare.
         let planned = (params.planned_ticks / s.stride + 2) as usize;
@@ -191,33 +238,52 @@ impl Settling {
     }
 
     /// One tick: the velocities `applied` (saturated) moved the robots from where they were
-    /// to `positions`, reached at sim time `t`.
-    pub fn observe(&mut self, t: f64, positions: &[Point2], applied: &[Point2]) {
+    /// to `positions`, reached at sim time `t`. `par`: chunks of that many robots on the
+    /// current rayon pool (inside [`crate::workers::Workers::run`]); each robot's figures are
+    /// its own and the chunks' verdicts merge exactly, so the results do not depend on it.
+    pub fn observe(
+        &mut self,
+        par: Option<usize>,
+        t: f64,
+        positions: &[Point2],
+        applied: &[Point2],
+    ) {
         let p = self.params;
-        let mut calm = true;
-        let mut spread = 0.0f64;
-        for (i, (&x, &u)) in positions.iter().zip(applied).enumerate() {
-            let speed = u.norm();
-            self.effort[i] += speed * p.dt;
-            if self.ticks > 0 {
-                // From the second tick: the start from rest is not chatter.
-                let du = Point2::new(u.x - self.last_u[i].x, u.y - self.last_u[i].y).norm();
-                self.chatter_sum[i] += du / p.max_speed;
+        let first = self.ticks == 0;
+        let step = |tracks: &mut [Track], row: &mut [f32], xs: &[Point2], us: &[Point2]| {
+            let mut c = Calm::START;
+            let mut farthest = Farthest::new(p.rendezvous);
+            for ((track, slot), (&x, &u)) in tracks.iter_mut().zip(row).zip(xs.iter().zip(us)) {
+                let speed = track.step(&p, first, x, u);
+                *slot = speed as f32;
+                farthest.add(x);
+                let inside = x.within(p.rendezvous, p.reach_radius);
+                c.all_in &= inside;
+                c.calm &= inside && speed < p.settle_speed;
             }
-            self.last_u[i] = u;
-            self.ring[i][self.ring_at] = speed as f32;
-            self.path[i] += self.last_x[i].distance(x);
-            self.last_x[i] = x;
-            let r = x.distance(p.rendezvous);
-            spread = spread.max(r);
-            calm &= r <= p.reach_radius && speed < p.settle_speed;
-        }
-        self.ring_at = (self.ring_at + 1) % self.ring_len_max();
-        self.ring_len = (self.ring_len + 1).min(self.ring_len_max());
+            c.spread = farthest.distance;
+            c
+        };
+        let n = self.tracks.len();
+        let tracks = &mut self.tracks[..];
+        let row = &mut self.ring[self.ring_at * n..(self.ring_at + 1) * n];
+        let c = match par {
+            None => step(tracks, row, positions, applied),
+            Some(chunk) => tracks
+                .par_chunks_mut(chunk)
+                .zip(row.par_chunks_mut(chunk))
+                .zip(positions.par_chunks(chunk))
+                .zip(applied.par_chunks(chunk))
+                .map(|(((tr, row), xs), us)| step(tr, row, xs, us))
+                .reduce(|| Calm::START, Calm::merge),
+        };
+        self.ring_at = (self.ring_at + 1) % self.window;
+        self.ring_len = (self.ring_len + 1).min(self.window);
         self.ticks += 1;
         self.t_last = t;
-        self.final_spread = spread;
-        if calm {
+        self.final_spread = c.spread;
+        self.all_in = c.all_in;
+        if c.calm {
             // Calm from the start of the tick that ended calm.
             self.calm_since.get_or_insert(t - p.dt);
             self.calm_ticks += 1;
@@ -230,8 +296,10 @@ impl Settling {
         }
     }
 
-    fn ring_len_max(&self) -> usize {
-        self.ring.first().map_or(1, Vec::len)
+    /// Every robot within the reach radius after the last observed tick (`false` before
+    /// the first).
+    pub fn all_in(&self) -> bool {
+        self.all_in
     }
 
     fn sample(&mut self, t: f64, positions: &[Point2]) {
@@ -239,7 +307,7 @@ impl Settling {
         self.sample_t.push(t);
         self.sample_d
             .extend(positions.iter().map(|x| x.distance(goal) as f32));
-        self.sample_path.extend_from_slice(&self.path);
+        self.sample_path.extend(self.tracks.iter().map(|t| t.path));
     }
 
     /// At rest for a whole window now: `--stop-when settled` stops here.
@@ -261,17 +329,18 @@ impl Settling {
         let chatter_ticks = self.ticks.saturating_sub(1).max(1) as f64;
         let per_robot = (0..n)
             .map(|i| {
-                let window: f64 = self.ring[i][..self.ring_len]
-                    .iter()
-                    .map(|&s| s as f64)
+                let track = &self.tracks[i];
+                // The filled rows in order of slot, as the per-robot ring summed them.
+                let window: f64 = (0..self.ring_len)
+                    .map(|row| self.ring[row * n + i] as f64)
                     .sum();
                 let d_end = positions[i].distance(self.params.rendezvous);
                 RobotSettling {
                     mean_speed_window: window / self.ring_len.max(1) as f64,
-                    control_effort: self.effort[i],
-                    chatter: self.chatter_sum[i] / chatter_ticks,
+                    control_effort: track.effort,
+                    chatter: track.chatter_sum / chatter_ticks,
                     tail_progress: base_d[i] as f64 - d_end,
-                    tail_mean_speed: (self.path[i] - base_path[i]) / tail_time,
+                    tail_mean_speed: (track.path - base_path[i]) / tail_time,
                 }
             })
             .collect();
@@ -294,12 +363,84 @@ impl Settling {
     }
 }
 
+/// The largest distance to the goal over a run of points, the same bits as the largest
+/// `distance` of each, with `hypot` only for points whose square comes near the largest so
+/// far: a square clearly below it cannot round to a larger distance.
+struct Farthest {
+    goal: Point2,
+    square: f64,
+    distance: f64,
+}
+
+impl Farthest {
+    fn new(goal: Point2) -> Self {
+        Self {
+            goal,
+            square: 0.0,
+            distance: 0.0,
+        }
+    }
+
+    fn add(&mut self, x: Point2) {
+        let (dx, dy) = (x.x - self.goal.x, x.y - self.goal.y);
+        let s = dx * dx + dy * dy;
+        // The band as in `Point2::within`; a square that is not finite always asks hypot.
+        let clearly_nearer = self.square.is_normal() && s < self.square * (1.0 - 1e-12);
+        if !clearly_nearer {
+            self.distance = self.distance.max(dx.hypot(dy));
+            self.square = self.square.max(s);
+        }
+    }
+}
+
+impl Track {
+    /// Adds one tick (applied velocity `u`, reached `x`); returns the speed.
+    fn step(&mut self, p: &SettleParams, first: bool, x: Point2, u: Point2) -> f64 {
+        let speed = u.norm();
+        self.effort += speed * p.dt;
+        if !first {
+            // From the second tick: the start from rest is not chatter.
+            let du = Point2::new(u.x - self.last_u.x, u.y - self.last_u.y).norm();
+            self.chatter_sum += du / p.max_speed;
+        }
+        self.last_u = u;
+        self.path += self.last_x.distance(x);
+        self.last_x = x;
+        speed
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn params(ticks: u64) -> SettleParams {
         SettleParams::new(Point2::ZERO, 1.0, 3.0, 0.1, ticks)
+    }
+
+    #[test]
+    fn the_farthest_distance_is_the_largest_hypot_to_the_bit() {
+        let goal = Point2::new(3.25, -1.5);
+        let mut rng = crate::rng::SplitMix64::new(11);
+        for round in 0..2_000 {
+            let r = rng.uniform(0.1, 50.0);
+            // Points on or near one circle (many near-ties), some anywhere inside it.
+            let pts: Vec<Point2> = (0..64)
+                .map(|k| {
+                    let a = rng.uniform(0.0, std::f64::consts::TAU);
+                    let d = if k % 2 == 0 {
+                        r * (1.0 + rng.uniform(-1e-15, 1e-15))
+                    } else {
+                        rng.uniform(0.0, r)
+                    };
+                    Point2::new(goal.x + d * a.cos(), goal.y + d * a.sin())
+                })
+                .collect();
+            let mut f = Farthest::new(goal);
+            pts.iter().for_each(|&x| f.add(x));
+            let naive = pts.iter().map(|x| x.distance(goal)).fold(0.0, f64::max);
+            assert_eq!(f.distance.to_bits(), naive.to_bits(), "round {round}");
+        }
     }
 
     #[test]
@@ -330,10 +471,10 @@ mod tests {
         let x = [Point2::new(0.5, 0.0)];
         let mut s = Settling::new(&x, params(100));
         for k in 1..=49 {
-            s.observe(k as f64 * 0.1, &x, &[Point2::ZERO]);
+            s.observe(None, k as f64 * 0.1, &x, &[Point2::ZERO]);
         }
         assert!(!s.is_settled(), "4.9 s of rest is not 5");
-        s.observe(5.0, &x, &[Point2::ZERO]);
+        s.observe(None, 5.0, &x, &[Point2::ZERO]);
         assert!(s.is_settled());
         let r = s.finish(&x);
         assert!(r.settled);
@@ -349,7 +490,7 @@ mod tests {
         for k in 1..=200 {
             let a = k as f64 * 0.2;
             x[0] = Point2::new(0.5 * a.cos(), 0.5 * a.sin());
-            s.observe(k as f64 * 0.1, &x, &[Point2::new(-a.sin(), a.cos())]);
+            s.observe(None, k as f64 * 0.1, &x, &[Point2::new(-a.sin(), a.cos())]);
         }
         let r = s.finish(&x);
         assert!(!r.settled);
@@ -367,7 +508,7 @@ mod tests {
         let x = [Point2::new(3.0, 0.0)];
         let mut s = Settling::new(&x, params(100));
         for k in 1..=100 {
-            s.observe(k as f64 * 0.1, &x, &[Point2::ZERO]);
+            s.observe(None, k as f64 * 0.1, &x, &[Point2::ZERO]);
         }
         assert!(!s.finish(&x).settled);
     }
@@ -382,7 +523,7 @@ mod tests {
             } else {
                 Point2::ZERO
             };
-            s.observe(k as f64 * 0.1, &x, &[u]);
+            s.observe(None, k as f64 * 0.1, &x, &[u]);
         }
         let r = s.finish(&x);
         assert!(r.settled);
@@ -397,7 +538,7 @@ mod tests {
         let mut x = [Point2::new(10.0, 0.0)];
         for k in 1..=100 {
             x[0].x -= 0.1;
-            s.observe(k as f64 * 0.1, &x, &[Point2::new(-1.0, 0.0)]);
+            s.observe(None, k as f64 * 0.1, &x, &[Point2::new(-1.0, 0.0)]);
         }
         let r = s.finish(&x).per_robot[0].clone();
         assert!((r.tail_progress - 2.5).abs() < 0.11, "{r:?}");

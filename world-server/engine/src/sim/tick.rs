@@ -53,6 +53,9 @@ pub struct TickView<'a> {
     /// `positions` for the last view. Observers that judge the state a step led to (settling,
     /// `--stop-when`) read these, so the run can end on that state without another step.
     pub moved_to: &'a [Point2],
+    /// The velocities that moved the robots to `moved_to` (after drops, delays and
+    /// saturation: each robot's `robots[i].velocity`); zero for the last view.
+    pub velocities: &'a [Point2],
     /// The true sensing of every robot (before fault injection).
     pub sensing: &'a [Sensing],
     pub frame: &'a Frame,

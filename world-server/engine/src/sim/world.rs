@@ -46,6 +46,9 @@ pub fn validate_command(
 /// of two first (exact), which keeps its direction. Ordinary velocities take the first,
 /// unchanged expression, so no trajectory changes by a bit.
 pub fn saturate(v: Point2, max_speed: f64) -> Point2 {
+    if v.norm_within(max_speed) {
+        return v;
+    }
     let n = v.norm();
     if n <= max_speed {
         return v;
