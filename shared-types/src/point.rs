@@ -50,6 +50,16 @@ impl Point2 {
         }
     }
 
+    /// `self.distance(other) < r`, to the bit, as [`within`](Self::within) (the band the
+    /// squares leave undecided holds the equality).
+    pub fn closer_than(self, other: Point2, r: f64) -> bool {
+        let (dx, dy) = (self.x - other.x, self.y - other.y);
+        match decided_by_square(dx, dy, r) {
+            Some(near) => near,
+            None => dx.hypot(dy) < r,
+        }
+    }
+
     /// `self.norm() <= r`, to the bit, as [`within`](Self::within).
     pub fn norm_within(self, r: f64) -> bool {
         self.within(Point2::ZERO, r)
@@ -62,7 +72,7 @@ impl Point2 {
 /// inside it, or outside the range where squares are exact enough (tiny, huge, negative or
 /// not finite), `None` and the caller asks `hypot`. The run's digests depend on every such
 /// comparison, which is why it is exact rather than merely close.
-fn decided_by_square(dx: f64, dy: f64, r: f64) -> Option<bool> {
+pub fn decided_by_square(dx: f64, dy: f64, r: f64) -> Option<bool> {
     const BAND: f64 = 1e-12;
     let r2 = r * r;
     if !(r > 0.0 && (1e-280..=1e280).contains(&r2)) {
@@ -126,6 +136,7 @@ mod tests {
             }
             let v = Point2::new(b.x - a.x, b.y - a.y);
             assert_eq!(v.norm_within(r), v.norm() <= r);
+            assert_eq!(a.closer_than(b, r), exact < r, "{a:?} {b:?} {r}");
             if k % 3 == 2 {
                 undecided += usize::from(decided_by_square(v.x, v.y, r).is_none());
             }

@@ -10,6 +10,7 @@ pub mod faults;
 pub(crate) mod grid;
 pub(crate) mod log_buckets;
 pub mod metrics;
+pub(crate) mod near;
 pub mod pipeline;
 pub(crate) mod realtime;
 pub mod sensing;

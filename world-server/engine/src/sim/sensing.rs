@@ -10,6 +10,7 @@
 use crate::geometry::ObstacleMap;
 use crate::scenario::RobotSpec;
 use crate::sim::grid::Grid;
+use crate::sim::near::{Candidate, Closest};
 use rayon::prelude::*;
 use shared_types::{MAX_NEIGHBOURS, Point2, SensedObstacle, Sensing};
 
@@ -34,7 +35,7 @@ pub struct Sensor {
 /// The tick's pair facts one chunk of robots found (buffers reused tick after tick).
 #[derive(Debug, Default)]
 struct Part {
-    min_robot_distance: f64,
+    closest: Closest,
     contacts: Vec<(u32, u32)>,
 }
 
@@ -109,7 +110,7 @@ impl Sensor {
         frame.contacts.clear();
         frame.min_robot_distance = f64::INFINITY;
         for part in &self.parts {
-            frame.min_robot_distance = frame.min_robot_distance.min(part.min_robot_distance);
+            frame.min_robot_distance = frame.min_robot_distance.min(part.closest.distance);
             frame.contacts.extend_from_slice(&part.contacts);
         }
         frame.contacts.sort_unstable();
@@ -127,7 +128,7 @@ impl Truth<'_> {
         let farthest = pair_limit.max(range);
         let positions = self.positions;
         part.contacts.clear();
-        part.min_robot_distance = f64::INFINITY;
+        part.closest = Closest::default();
         for (k, (s, d)) in out.iter_mut().zip(dist.iter_mut()).enumerate() {
             let i = start + k;
             let x = positions[i];
@@ -150,39 +151,40 @@ impl Truth<'_> {
                 }
             }
 
-            // Nearest neighbours, kept sorted by (distance, id) in a fixed-size array.
-            let mut near = [(f64::INFINITY, u32::MAX); MAX_NEIGHBOURS];
+            // Nearest neighbours, kept sorted by (distance, id) in a fixed-size array; the
+            // distances themselves only where squares do not decide (see `near`).
+            let mut near = [Candidate::NONE; MAX_NEIGHBOURS];
             let mut count = 0usize;
             self.grid.for_each_near(x, |j, q| {
                 if j as usize == i {
                     return;
                 }
-                let Some(d) = x.distance_if_within(q, farthest) else {
+                let mut c = Candidate::new(x, q, j);
+                if !c.within(farthest) {
                     return;
-                };
-                if (j as usize) > i && d < pair_limit {
-                    part.min_robot_distance = part.min_robot_distance.min(d);
-                    if d < contact {
+                }
+                if (j as usize) > i && c.closer_than(pair_limit) {
+                    part.closest.offer(&mut c);
+                    if c.closer_than(contact) {
                         part.contacts.push((i as u32, j));
                     }
                 }
-                if d > range {
+                if !c.within(range) {
                     return;
                 }
-                let key = (d, j);
-                if count < MAX_NEIGHBOURS || key < near[MAX_NEIGHBOURS - 1] {
+                if count < MAX_NEIGHBOURS || c.before(&mut near[MAX_NEIGHBOURS - 1]) {
                     let mut k = count.min(MAX_NEIGHBOURS - 1);
-                    while k > 0 && key < near[k - 1] {
+                    while k > 0 && c.before(&mut near[k - 1]) {
                         near[k] = near[k - 1];
                         k -= 1;
                     }
-                    near[k] = key;
+                    near[k] = c;
                     count = (count + 1).min(MAX_NEIGHBOURS);
                 }
             });
-            for (k, &(_, j)) in near[..count].iter().enumerate() {
-                s.neighbours[k] = positions[j as usize];
-                s.neighbour_velocities[k] = self.velocities[j as usize];
+            for (k, c) in near[..count].iter().enumerate() {
+                s.neighbours[k] = positions[c.id as usize];
+                s.neighbour_velocities[k] = self.velocities[c.id as usize];
             }
             s.neighbour_count = count as u32;
         }
@@ -236,6 +238,66 @@ mod tests {
         assert!(v.iter().enumerate().all(|(k, v)| v.x == (k + 1) as f64));
         assert!((frame.min_robot_distance - 0.3).abs() < 1e-9);
         assert!(frame.contacts.contains(&(0, 1)));
+    }
+
+    /// Everything sensing decides from distances, against all pairs by `Point2::distance`:
+    /// the neighbours in (distance, id) order, the pairs' smallest distance and the contacts,
+    /// on swarms with exact ties (a lattice) and near-ties (points on circles).
+    #[test]
+    fn sensing_agrees_with_all_pairs_by_distance_to_the_bit() {
+        let bounds = [Point2::new(0.0, 0.0), Point2::new(30.0, 30.0)];
+        let mut rng = SplitMix64::new(21);
+        for round in 0..60 {
+            let pts: Vec<Point2> = (0..150)
+                .map(|k| match (round + k) % 3 {
+                    0 => Point2::new(5.0 + (k % 12) as f64, 5.0 + (k / 12) as f64),
+                    1 => {
+                        let a = rng.uniform(0.0, std::f64::consts::TAU);
+                        Point2::new(15.0 + 2.0 * a.cos(), 15.0 + 2.0 * a.sin())
+                    }
+                    _ => Point2::new(rng.uniform(0.0, 30.0), rng.uniform(0.0, 30.0)),
+                })
+                .collect();
+            let n = pts.len();
+            let mut sensor = Sensor::new(bounds, spec(3.0));
+            let mut out = vec![Sensing::default(); n];
+            let mut frame = Frame::default();
+            let map = ObstacleMap::new(&[]);
+            sensor.sense(
+                None,
+                &pts,
+                &vec![Point2::ZERO; n],
+                &map,
+                0,
+                0.0,
+                &mut out,
+                &mut frame,
+            );
+            let (cell, contact) = (sensor.grid.cell_size(), 1.0);
+            let mut min_pair = f64::INFINITY;
+            let mut contacts = Vec::new();
+            for i in 0..n {
+                let mut seen: Vec<(f64, u32)> = (0..n)
+                    .filter(|&j| j != i && pts[i].distance(pts[j]) <= 3.0)
+                    .map(|j| (pts[i].distance(pts[j]), j as u32))
+                    .collect();
+                seen.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                seen.truncate(MAX_NEIGHBOURS);
+                let want: Vec<Point2> = seen.iter().map(|&(_, j)| pts[j as usize]).collect();
+                assert_eq!(out[i].neighbours(), &want[..], "round {round}, robot {i}");
+                for j in i + 1..n {
+                    let d = pts[i].distance(pts[j]);
+                    if d < cell {
+                        min_pair = min_pair.min(d);
+                    }
+                    if d < contact {
+                        contacts.push((i as u32, j as u32));
+                    }
+                }
+            }
+            assert_eq!(frame.min_robot_distance.to_bits(), min_pair.to_bits());
+            assert_eq!(frame.contacts, contacts);
+        }
     }
 
     proptest! {

@@ -15,6 +15,7 @@
 //!
 //! Pure and self-contained: fed positions and applied velocities tick by tick.
 
+use super::near::{Candidate, Farthest};
 use rayon::prelude::*;
 use serde::Serialize;
 use shared_types::Point2;
@@ -252,12 +253,14 @@ impl Settling {
         let first = self.ticks == 0;
         let step = |tracks: &mut [Track], row: &mut [f32], xs: &[Point2], us: &[Point2]| {
             let mut c = Calm::START;
-            let mut farthest = Farthest::new(p.rendezvous);
+            let mut farthest = Farthest::default();
             for ((track, slot), (&x, &u)) in tracks.iter_mut().zip(row).zip(xs.iter().zip(us)) {
                 let speed = track.step(&p, first, x, u);
                 *slot = speed as f32;
-                farthest.add(x);
-                let inside = x.within(p.rendezvous, p.reach_radius);
+                // The distance to the goal, computed only where a decision needs it.
+                let mut goal = Candidate::new(x, p.rendezvous, 0);
+                farthest.offer(&mut goal);
+                let inside = goal.within(p.reach_radius);
                 c.all_in &= inside;
                 c.calm &= inside && speed < p.settle_speed;
             }
@@ -363,36 +366,6 @@ impl Settling {
     }
 }
 
-/// The largest distance to the goal over a run of points, the same bits as the largest
-/// `distance` of each, with `hypot` only for points whose square comes near the largest so
-/// far: a square clearly below it cannot round to a larger distance.
-struct Farthest {
-    goal: Point2,
-    square: f64,
-    distance: f64,
-}
-
-impl Farthest {
-    fn new(goal: Point2) -> Self {
-        Self {
-            goal,
-            square: 0.0,
-            distance: 0.0,
-        }
-    }
-
-    fn add(&mut self, x: Point2) {
-        let (dx, dy) = (x.x - self.goal.x, x.y - self.goal.y);
-        let s = dx * dx + dy * dy;
-        // The band as in `Point2::within`; a square that is not finite always asks hypot.
-        let clearly_nearer = self.square.is_normal() && s < self.square * (1.0 - 1e-12);
-        if !clearly_nearer {
-            self.distance = self.distance.max(dx.hypot(dy));
-            self.square = self.square.max(s);
-        }
-    }
-}
-
 impl Track {
     /// Adds one tick (applied velocity `u`, reached `x`); returns the speed.
     fn step(&mut self, p: &SettleParams, first: bool, x: Point2, u: Point2) -> f64 {
@@ -416,31 +389,6 @@ mod tests {
 
     fn params(ticks: u64) -> SettleParams {
         SettleParams::new(Point2::ZERO, 1.0, 3.0, 0.1, ticks)
-    }
-
-    #[test]
-    fn the_farthest_distance_is_the_largest_hypot_to_the_bit() {
-        let goal = Point2::new(3.25, -1.5);
-        let mut rng = crate::rng::SplitMix64::new(11);
-        for round in 0..2_000 {
-            let r = rng.uniform(0.1, 50.0);
-            // Points on or near one circle (many near-ties), some anywhere inside it.
-            let pts: Vec<Point2> = (0..64)
-                .map(|k| {
-                    let a = rng.uniform(0.0, std::f64::consts::TAU);
-                    let d = if k % 2 == 0 {
-                        r * (1.0 + rng.uniform(-1e-15, 1e-15))
-                    } else {
-                        rng.uniform(0.0, r)
-                    };
-                    Point2::new(goal.x + d * a.cos(), goal.y + d * a.sin())
-                })
-                .collect();
-            let mut f = Farthest::new(goal);
-            pts.iter().for_each(|&x| f.add(x));
-            let naive = pts.iter().map(|x| x.distance(goal)).fold(0.0, f64::max);
-            assert_eq!(f.distance.to_bits(), naive.to_bits(), "round {round}");
-        }
     }
 
     #[test]
