@@ -113,14 +113,6 @@ fn zenoh_security(args: &Args) -> Result<ClientSecurity, String> {
         }
         (None, None) => {}
     }
-    if let Some(f) = &args.zenoh_config
-        && !f.is_file()
-    {
-        return Err(format!(
-            "--zenoh-config {}: not a readable file",
-            f.display()
-        ));
-    }
     Ok(security)
 }
 

@@ -133,6 +133,58 @@ pub fn check_pem(flag: &str, path: &Path, what: Pem) -> Result<(), String> {
     }
 }
 
+/// Whether `endpoint` is a TLS one (`tls/HOST:PORT`), where the TLS flags belong.
+pub fn is_tls(endpoint: &str) -> bool {
+    endpoint.starts_with("tls/")
+}
+
+/// One PEM file flag of a side (the agent's `--tls-ca`, the server's `--tls-cert`, ...):
+/// its name, its file if given, and what that file must hold.
+pub type PemFlag<'a> = (&'static str, Option<&'a Path>, Pem);
+
+/// Refuses the first TLS flag of `pems` given with an endpoint that is not `tls/`
+/// (`endpoint_flag` gave `endpoint`).
+pub fn refuse_tls_flags_without_tls(
+    pems: &[PemFlag<'_>],
+    endpoint_flag: &str,
+    endpoint: &str,
+) -> Result<(), String> {
+    match pems.iter().find(|(_, path, _)| path.is_some()) {
+        Some((flag, _, _)) if !is_tls(endpoint) => Err(format!(
+            "{flag} needs a TLS endpoint: {endpoint_flag} tls/HOST:PORT, got {endpoint}"
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// `--tls-cert` and `--tls-key` come together or not at all.
+pub fn check_cert_and_key(cert: Option<&Path>, key: Option<&Path>) -> Result<(), String> {
+    match (cert, key) {
+        (Some(_), None) => Err("--tls-cert needs --tls-key (its private key)".into()),
+        (None, Some(_)) => Err("--tls-key needs --tls-cert (its certificate)".into()),
+        _ => Ok(()),
+    }
+}
+
+/// Checks every file of `pems` given ([`check_pem`]).
+pub fn check_pems(pems: &[PemFlag<'_>]) -> Result<(), String> {
+    for &(flag, path, what) in pems {
+        if let Some(p) = path {
+            check_pem(flag, p, what)?;
+        }
+    }
+    Ok(())
+}
+
+/// Checks that a Zenoh configuration file given with `flag` (`--zenoh-config`,
+/// `--agent-zenoh-config`) is a file, before Zenoh is given it to read.
+pub fn check_config_file(flag: &str, file: Option<&Path>) -> Result<(), String> {
+    match file {
+        Some(f) if !f.is_file() => Err(format!("{flag} {}: not a readable file", f.display())),
+        _ => Ok(()),
+    }
+}
+
 /// Checks a user/password dictionary (Zenoh's `dictionary_file`): one `user:password` per
 /// line, neither empty, blank lines allowed. The error names the line, never its text.
 pub fn check_users(flag: &str, path: &Path) -> Result<(), String> {
@@ -272,22 +324,13 @@ impl ClientSecurity {
     /// Refuses flags that do not fit `connect` or each other, and files that cannot be
     /// read, before the agent tries to join (exit 2).
     pub fn check(&self, connect: &str) -> Result<(), String> {
-        let tls = connect.starts_with("tls/");
-        let tls_flags = [
-            ("--tls-ca", self.tls_ca.is_some()),
-            ("--tls-cert", self.tls_cert.is_some()),
-            ("--tls-key", self.tls_key.is_some()),
+        let pems = [
+            ("--tls-ca", self.tls_ca.as_deref(), Pem::Certificate),
+            ("--tls-cert", self.tls_cert.as_deref(), Pem::Certificate),
+            ("--tls-key", self.tls_key.as_deref(), Pem::PrivateKey),
         ];
-        if let Some((flag, _)) = tls_flags.iter().find(|(_, on)| *on && !tls) {
-            return Err(format!(
-                "{flag} needs a TLS endpoint: --connect tls/HOST:PORT, got {connect}"
-            ));
-        }
-        match (&self.tls_cert, &self.tls_key) {
-            (Some(_), None) => return Err("--tls-cert needs --tls-key (its private key)".into()),
-            (None, Some(_)) => return Err("--tls-key needs --tls-cert (its certificate)".into()),
-            _ => {}
-        }
+        refuse_tls_flags_without_tls(&pems, "--connect", connect)?;
+        check_cert_and_key(self.tls_cert.as_deref(), self.tls_key.as_deref())?;
         if self.user.is_some() != self.password.is_some() {
             return Err(match self.user {
                 Some(_) => format!(
@@ -297,17 +340,8 @@ impl ClientSecurity {
                 None => "--zenoh-password-file needs --zenoh-user".into(),
             });
         }
-        let pems = [
-            ("--tls-ca", &self.tls_ca, Pem::Certificate),
-            ("--tls-cert", &self.tls_cert, Pem::Certificate),
-            ("--tls-key", &self.tls_key, Pem::PrivateKey),
-        ];
-        for (flag, path, what) in pems {
-            if let Some(p) = path {
-                check_pem(flag, p, what)?;
-            }
-        }
-        Ok(())
+        check_pems(&pems)?;
+        check_config_file("--zenoh-config", self.config.as_deref())
     }
 
     /// The keys these flags set (after [`ClientSecurity::check`]).
@@ -441,6 +475,15 @@ mod tests {
         assert!(pw.check("tcp/h:1").is_ok());
         assert!(pw.entries().iter().any(|e| e.secret));
         assert!(ClientSecurity::default().entries().is_empty());
+        let no_file = ClientSecurity {
+            config: Some(std::env::temp_dir().join("rdv-zc-absent.json5")),
+            ..Default::default()
+        };
+        let e = no_file.check("tcp/h:1").unwrap_err();
+        assert!(
+            e.starts_with("--zenoh-config ") && e.ends_with("not a readable file"),
+            "{e}"
+        );
     }
 
     #[cfg(feature = "zenoh")]

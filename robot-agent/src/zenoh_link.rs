@@ -85,7 +85,7 @@ fn config(
 /// Zenoh says only "Timeout!" when a server refused the TLS handshake or the credentials:
 /// what to check, for a link that has them.
 fn refusal_hint(connect: &str, security: &ClientSecurity) -> &'static str {
-    match (connect.starts_with("tls/"), security.user.is_some()) {
+    match (zenoh_config::is_tls(connect), security.user.is_some()) {
         (true, _) => {
             " (a server that is up refuses the TLS handshake when --tls-ca is not the CA of its \
              certificate or the certificate does not name the HOST of --connect, and, with \

@@ -201,7 +201,7 @@ fn agents(
         )));
     }
     let external = mode == AgentsMode::External;
-    let endpoints = match transport.listens() {
+    let listener = match transport.listens() {
         true => Some(endpoints(args, external)?),
         false => None,
     };
@@ -209,8 +209,8 @@ fn agents(
         AgentsMode::InProcess => None,
         AgentsMode::Process => {
             let mut p = process_plan(&args.process, n, args.quiet)?;
-            if let Some(e) = &endpoints {
-                spawned_agents_credentials(args, e, &mut p, n)?;
+            if let Some((e, guard)) = &listener {
+                spawned_agents_credentials(args, e, *guard, &mut p, n)?;
             }
             Some(p)
         }
@@ -223,7 +223,7 @@ fn agents(
                         .into(),
                 ));
             }
-            let listen = endpoints.as_ref().map_or("", |e| e.listen.as_str());
+            let listen = listener.as_ref().map_or("", |(e, _)| e.listen.as_str());
             Some(external_plan(args, n, listen)?)
         }
     };
@@ -231,7 +231,7 @@ fn agents(
         transport,
         mode,
         process,
-        endpoints,
+        endpoints: listener.map(|(e, _)| e),
     })
 }
 
@@ -254,8 +254,8 @@ fn refuse_spawn_flags(p: &super::args::ProcessArgs) -> Result<(), CliError> {
 
 /// A listening transport's endpoints: `--listen` (checked, its TLS and authentication
 /// flags and files too, and refused beyond loopback unless TLS, authentication or
-/// `--insecure`), else for spawned agents a free port on loopback.
-fn endpoints(args: &RunArgs, external: bool) -> Result<Endpoints, CliError> {
+/// `--insecure`), else for spawned agents a free port on loopback; and what guards them.
+fn endpoints(args: &RunArgs, external: bool) -> Result<(Endpoints, zenoh::Guard), CliError> {
     let listen = match (&args.listen, external) {
         (Some(l), _) => l.clone(),
         (None, true) => {
@@ -277,11 +277,12 @@ fn endpoints(args: &RunArgs, external: bool) -> Result<Endpoints, CliError> {
     if let Some(w) = warning {
         eprintln!("{w}");
     }
-    Ok(Endpoints {
+    let endpoints = Endpoints {
         connect: zenoh::local_connect(&listen),
         listen,
         security,
-    })
+    };
+    Ok((endpoints, guard))
 }
 
 fn server_security(z: &ZenohSecurityArgs) -> zenoh::ServerSecurity {
@@ -314,21 +315,16 @@ fn zenoh_flag_given(z: &ZenohSecurityArgs) -> Option<&'static str> {
 fn spawned_agents_credentials(
     args: &RunArgs,
     e: &Endpoints,
+    guard: zenoh::Guard,
     p: &mut ProcessOptions,
     n: usize,
 ) -> Result<(), CliError> {
     if let Some(f) = &args.zenoh.agent_zenoh_config {
-        if !f.is_file() {
-            return Err(CliError::BadInput(format!(
-                "--agent-zenoh-config {}: not a readable file",
-                f.display()
-            )));
-        }
+        zenoh::check_config_file("--agent-zenoh-config", Some(f)).map_err(CliError::BadInput)?;
         p.agent_args
             .extend(["--zenoh-config".to_string(), f.display().to_string()]);
         return Ok(());
     }
-    let guard = e.security.guard(&e.listen).map_err(CliError::BadInput)?;
     let spawned = (0..n as u32).any(|k| !p.spawn_skip.contains(&k));
     if spawned && (guard.tls || guard.usrpwd) {
         return Err(CliError::BadInput(format!(

@@ -240,7 +240,7 @@ impl Ports for ZenohAgents {
 fn agent_security_flags(opts: &ZenohOptions) -> String {
     let sec = &opts.security;
     let mut flags = String::new();
-    if opts.listen.starts_with("tls/") {
+    if robot_agent::zenoh_config::is_tls(&opts.listen) {
         flags.push_str(" --tls-ca CA.pem");
     }
     if sec.tls_client_ca.is_some() {

@@ -17,6 +17,9 @@ mod security;
 #[cfg(feature = "zenoh")]
 mod session;
 
+/// The check of a Zenoh configuration file flag, shared with the agent (the server's
+/// `--agent-zenoh-config` is checked as the agent would check its `--zenoh-config`).
+pub use robot_agent::zenoh_config::check_config_file;
 pub use security::{Guard, ServerSecurity, check_exposure};
 
 #[cfg(feature = "zenoh")]

@@ -44,51 +44,29 @@ impl ServerSecurity {
     /// Refuses flags that do not fit `listen` or each other, and files that cannot be read
     /// or hold the wrong thing, naming the flag and the path.
     pub fn check(&self, listen: &str) -> Result<(), String> {
-        let tls = listen.starts_with("tls/");
-        let tls_flags = [
-            ("--tls-cert", self.tls_cert.is_some()),
-            ("--tls-key", self.tls_key.is_some()),
-            ("--tls-client-ca", self.tls_client_ca.is_some()),
+        let pems = [
+            ("--tls-cert", self.tls_cert.as_deref(), Pem::Certificate),
+            ("--tls-key", self.tls_key.as_deref(), Pem::PrivateKey),
+            (
+                "--tls-client-ca",
+                self.tls_client_ca.as_deref(),
+                Pem::Certificate,
+            ),
         ];
-        if let Some((flag, _)) = tls_flags.iter().find(|(_, on)| *on && !tls) {
+        zenoh_config::refuse_tls_flags_without_tls(&pems, "--listen", listen)?;
+        zenoh_config::check_cert_and_key(self.tls_cert.as_deref(), self.tls_key.as_deref())?;
+        if zenoh_config::is_tls(listen) && self.tls_cert.is_none() && self.config.is_none() {
             return Err(format!(
-                "{flag} needs a TLS endpoint: --listen tls/HOST:PORT, got {listen}"
+                "--listen {listen} needs the server's certificate and key: --tls-cert \
+                 FILE --tls-key FILE (or a --zenoh-config setting {TLS_KEYS}/\
+                 listen_certificate and listen_private_key)"
             ));
         }
-        match (&self.tls_cert, &self.tls_key) {
-            (Some(_), None) => return Err("--tls-cert needs --tls-key (its private key)".into()),
-            (None, Some(_)) => return Err("--tls-key needs --tls-cert (its certificate)".into()),
-            (None, None) if tls && self.config.is_none() => {
-                return Err(format!(
-                    "--listen {listen} needs the server's certificate and key: --tls-cert \
-                     FILE --tls-key FILE (or a --zenoh-config setting {TLS_KEYS}/\
-                     listen_certificate and listen_private_key)"
-                ));
-            }
-            _ => {}
-        }
-        let pems = [
-            ("--tls-cert", &self.tls_cert, Pem::Certificate),
-            ("--tls-key", &self.tls_key, Pem::PrivateKey),
-            ("--tls-client-ca", &self.tls_client_ca, Pem::Certificate),
-        ];
-        for (flag, path, what) in pems {
-            if let Some(p) = path {
-                zenoh_config::check_pem(flag, p, what)?;
-            }
-        }
+        zenoh_config::check_pems(&pems)?;
         if let Some(u) = &self.users {
             zenoh_config::check_users("--zenoh-users", u)?;
         }
-        if let Some(f) = &self.config
-            && !f.is_file()
-        {
-            return Err(format!(
-                "--zenoh-config {}: not a readable file",
-                f.display()
-            ));
-        }
-        Ok(())
+        zenoh_config::check_config_file("--zenoh-config", self.config.as_deref())
     }
 
     /// Every key the server sets on its router for `listen`: a router that listens there
@@ -152,7 +130,7 @@ impl ServerSecurity {
     /// read that file and counts the flags only (its run is refused anyway).
     pub fn guard(&self, listen: &str) -> Result<Guard, String> {
         let mut g = Guard {
-            tls: listen.starts_with("tls/"),
+            tls: zenoh_config::is_tls(listen),
             mtls: self.tls_client_ca.is_some(),
             usrpwd: self.users.is_some(),
         };

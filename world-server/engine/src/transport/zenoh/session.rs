@@ -2,6 +2,7 @@
 
 use super::super::LinkError;
 use super::ServerSecurity;
+use shared_types::services::RunId;
 use shared_types::wire::{self, keys};
 use shared_types::{AgentConfig, Command};
 use std::sync::Arc;
@@ -69,9 +70,10 @@ impl Declared {
             sensing.push(publisher(&session, keys::sensing(run, c.robot_id))?);
             control.push(publisher(&session, keys::control(run, c.robot_id))?);
         }
-        let commands = commands(&session, run, tx.clone())?;
+        let commands = subscribe_every_robot(&session, run, "command", on_command(tx.clone()))?;
         let alive = alive(&session, run, tx.clone())?;
-        let hellos = hellos(&session, run, tx)?;
+        let run_id = RunId::parse(run).map_err(LinkError)?;
+        let hellos = subscribe_every_robot(&session, run, "hello", keep_hello(run_id, tx))?;
         let config = queryable(&session, run, configs)?;
         let token = session
             .liveliness()
@@ -101,31 +103,39 @@ fn publisher(session: &zenoh::Session, key: String) -> Result<Publisher<'static>
         .map_err(zerr(format!("publisher {key}")))
 }
 
-fn commands(
+/// Subscribes `on` to what every robot of `run` puts under `what` (`rdv/<run>/robot/*/<what>`).
+fn subscribe_every_robot(
     session: &zenoh::Session,
     run: &str,
-    tx: Sender<Incoming>,
+    what: &str,
+    on: impl Fn(Sample) + Send + Sync + 'static,
 ) -> Result<Subscriber<()>, LinkError> {
-    let key = keys::every_robot(run, "command");
+    let key = keys::every_robot(run, what);
     session
         .declare_subscriber(key.clone())
-        .callback(move |s: Sample| {
-            let bytes = s.payload().to_bytes();
-            let msg = match wire::decode_command(&bytes) {
-                Ok(c) if keys::robot_of(s.key_expr().as_str()) == Some(c.robot_id) => {
-                    Incoming::Command(c)
-                }
-                Ok(c) => Incoming::Unreadable(format!(
-                    "command of robot {} on {}",
-                    c.robot_id,
-                    s.key_expr()
-                )),
-                Err(e) => Incoming::Unreadable(format!("{}: {e}", s.key_expr())),
-            };
-            let _ = tx.send(msg);
-        })
+        .callback(on)
         .wait()
         .map_err(zerr(format!("subscriber {key}")))
+}
+
+/// Hands on every robot's commands, each from its own robot's key (one on another's is
+/// unreadable).
+fn on_command(tx: Sender<Incoming>) -> impl Fn(Sample) + Send + Sync + 'static {
+    move |s: Sample| {
+        let bytes = s.payload().to_bytes();
+        let msg = match wire::decode_command(&bytes) {
+            Ok(c) if keys::robot_of(s.key_expr().as_str()) == Some(c.robot_id) => {
+                Incoming::Command(c)
+            }
+            Ok(c) => Incoming::Unreadable(format!(
+                "command of robot {} on {}",
+                c.robot_id,
+                s.key_expr()
+            )),
+            Err(e) => Incoming::Unreadable(format!("{}: {e}", s.key_expr())),
+        };
+        let _ = tx.send(msg);
+    }
 }
 
 fn alive(
@@ -152,29 +162,19 @@ fn alive(
 
 /// Keeps every agent's hello as its file in the run's directory (`shared_types::hello`),
 /// where the summary and the recorder read it as they do for iceoryx2 agents.
-fn hellos(
-    session: &zenoh::Session,
-    run: &str,
-    tx: Sender<Incoming>,
-) -> Result<Subscriber<()>, LinkError> {
-    let key = keys::every_robot(run, "hello");
-    let run_id = shared_types::services::RunId::parse(run).map_err(LinkError)?;
-    session
-        .declare_subscriber(key.clone())
-        .callback(move |s: Sample| {
-            let robot = keys::robot_of(s.key_expr().as_str());
-            let kept = match (robot, wire::decode_hello(&s.payload().to_bytes())) {
-                (Some(k), Ok(h)) => shared_types::hello::write(&run_id, k, &h)
-                    .map_err(|e| format!("keeping the hello of robot {k}: {e}")),
-                (_, Err(e)) => Err(format!("{}: {e}", s.key_expr())),
-                (None, Ok(_)) => Err(format!("a hello on {}", s.key_expr())),
-            };
-            if let Err(e) = kept {
-                let _ = tx.send(Incoming::Unreadable(e));
-            }
-        })
-        .wait()
-        .map_err(zerr(format!("subscriber {key}")))
+fn keep_hello(run_id: RunId, tx: Sender<Incoming>) -> impl Fn(Sample) + Send + Sync + 'static {
+    move |s: Sample| {
+        let robot = keys::robot_of(s.key_expr().as_str());
+        let kept = match (robot, wire::decode_hello(&s.payload().to_bytes())) {
+            (Some(k), Ok(h)) => shared_types::hello::write(&run_id, k, &h)
+                .map_err(|e| format!("keeping the hello of robot {k}: {e}")),
+            (_, Err(e)) => Err(format!("{}: {e}", s.key_expr())),
+            (None, Ok(_)) => Err(format!("a hello on {}", s.key_expr())),
+        };
+        if let Err(e) = kept {
+            let _ = tx.send(Incoming::Unreadable(e));
+        }
+    }
 }
 
 /// Answers `rdv/<run>/robot/<k>/config` with robot `k`'s configuration.
