@@ -65,7 +65,6 @@ pub struct ThreadedRecording<W: FrameWriter = Recording> {
     free: Receiver<Vec<RobotFrame>>,
     thread: Option<JoinHandle<Result<W, WriteError>>>,
     behind: Behind,
-    dropped: u64,
 }
 
 /// The error of a thread that panicked instead of returning one.
@@ -111,7 +110,6 @@ impl<W: FrameWriter> ThreadedRecording<W> {
             free,
             thread: Some(thread),
             behind,
-            dropped: 0,
         })
     }
 
@@ -134,10 +132,10 @@ impl<W: FrameWriter> ThreadedRecording<W> {
 
     /// Hands one tick's frame to the thread: copied into a free buffer, or, with none free,
     /// dropped ([`Behind::Drop`], never the last frame) or waited for ([`Behind::Wait`]).
-    /// An error the thread stopped on is returned here, at the next frame.
+    /// A dropped frame is a gap in the ticks the recording gets, which counts it (the
+    /// report's `dropped`). An error the thread stopped on is returned here, at the next frame.
     pub fn frame(&mut self, h: &FrameHeader, robots: &[RobotFrame]) -> Result<(), WriteError> {
         let Some(mut buf) = self.buffer(h.last != 0)? else {
-            self.dropped += 1;
             return Ok(());
         };
         buf.clear();
@@ -151,11 +149,6 @@ impl<W: FrameWriter> ThreadedRecording<W> {
             Some(Ok(())) => Ok(()),
             _ => Err(self.join_error()),
         }
-    }
-
-    /// Frames dropped so far because the thread was behind.
-    pub fn dropped(&self) -> u64 {
-        self.dropped
     }
 
     fn join_error(&mut self) -> WriteError {
@@ -260,21 +253,21 @@ mod tests {
         assert_eq!((pool_frames(10), pool_frames(100_000)), (32, 4));
     }
 
-    /// With the thread held up, the frames beyond the pool are dropped and counted; the
-    /// last frame waits for a buffer and gets in.
+    /// With the thread held up, the frames beyond the pool are dropped (a gap in the ticks
+    /// written); the last frame waits for a buffer and gets in.
     #[test]
-    fn a_thread_behind_drops_and_counts_frames_but_never_the_last() {
+    fn a_thread_behind_drops_frames_but_never_the_last() {
         let (mut t, gate) = gated(Behind::Drop);
         let robots = [RobotFrame::default(); 3];
         let pool = pool_frames(3) as u64;
+        // The gate is shut: every buffer is queued or being written, and the 5 frames
+        // beyond the pool return at once, dropped.
         for k in 0..pool + 5 {
             t.frame(&header(k, false), &robots).unwrap();
         }
-        assert_eq!(t.dropped(), 5, "every buffer is queued or being written");
         let releaser = open_soon(&gate);
         t.frame(&header(pool + 5, true), &robots).unwrap();
         releaser.join().unwrap();
-        assert_eq!(t.dropped(), 5);
         let w = t.join().unwrap();
         let mut want: Vec<u64> = (0..pool).collect();
         want.push(pool + 5);
@@ -291,7 +284,6 @@ mod tests {
             t.frame(&header(k, k == 199), &robots).unwrap();
         }
         releaser.join().unwrap();
-        assert_eq!(t.dropped(), 0);
         assert_eq!(t.join().unwrap().ticks, (0..200).collect::<Vec<_>>());
     }
 

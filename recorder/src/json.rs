@@ -3,70 +3,72 @@
 
 use serde_json::{Value, json};
 
+/// The schema of a topic's message: an object named `title` with `properties`.
+fn topic_schema(title: &str, properties: Value) -> Value {
+    json!({"type": "object", "title": title, "properties": properties})
+}
+
+/// The schema of an array of objects with `properties` (a topic's rows).
+fn rows_schema(properties: Value) -> Value {
+    json!({"type": "array", "items": {"type": "object", "properties": properties}})
+}
+
 /// JSON Schema of `/robots/state`.
 pub fn state_schema() -> Value {
     let num = json!({"type": "number"});
-    json!({
-        "type": "object",
-        "title": "rendezvous.RobotsState",
-        "properties": {
-            "tick": {"type": "integer"},
-            "time": num,
-            "robots": {"type": "array", "items": {"type": "object", "properties": {
-                "id": {"type": "integer"},
-                "x": num, "y": num,
-                "vx": num, "vy": num,
-                "cmd_vx": num, "cmd_vy": num,
-                "mode": {"type": "string"},
-                "mode_id": {"type": "integer"},
-                "mode_label": {"type": "string"},
-                "distance_to_goal": num,
-                "reached": {"type": "boolean"},
-                "agent_down": {"type": "boolean"},
-                "dropped": {"type": "boolean"}
-            }}}
-        }
-    })
+    let robots = rows_schema(json!({
+        "id": {"type": "integer"},
+        "x": num, "y": num,
+        "vx": num, "vy": num,
+        "cmd_vx": num, "cmd_vy": num,
+        "mode": {"type": "string"},
+        "mode_id": {"type": "integer"},
+        "mode_label": {"type": "string"},
+        "distance_to_goal": num,
+        "reached": {"type": "boolean"},
+        "agent_down": {"type": "boolean"},
+        "dropped": {"type": "boolean"}
+    }));
+    topic_schema(
+        "rendezvous.RobotsState",
+        json!({"tick": {"type": "integer"}, "time": num, "robots": robots}),
+    )
 }
 
 /// JSON Schema of `/metrics`.
 pub fn metrics_schema() -> Value {
     let num = json!({"type": "number"});
-    json!({
-        "type": "object",
-        "title": "rendezvous.Metrics",
-        "properties": {
-            "tick": {"type": "integer"},
+    let int = json!({"type": "integer"});
+    topic_schema(
+        "rendezvous.Metrics",
+        json!({
+            "tick": int,
             "time": num,
-            "reached": {"type": "integer"},
-            "robots": {"type": "integer"},
+            "reached": int,
+            "robots": int,
             "min_robot_distance": num,
             "min_obstacle_distance": num,
             "tick_latency_us": num,
             "staleness_ticks": num,
             "staleness_us": num,
-            "agents_down": {"type": "integer"},
-            "recorder_dropped": {"type": "integer"}
-        }
-    })
+            "agents_down": int,
+            "recorder_dropped": int
+        }),
+    )
 }
 
 /// JSON Schema of `/events/recent`.
 pub fn recent_events_schema() -> Value {
-    json!({
-        "type": "object",
-        "title": "rendezvous.RecentEvents",
-        "properties": {
-            "time": {"type": "number"},
-            "count": {"type": "integer"},
-            "events": {"type": "array", "items": {"type": "object", "properties": {
-                "time": {"type": "number"},
-                "level": {"type": "string"},
-                "source": {"type": "string"},
-                "message": {"type": "string"}
-            }}}
-        }
-    })
+    let events = rows_schema(json!({
+        "time": {"type": "number"},
+        "level": {"type": "string"},
+        "source": {"type": "string"},
+        "message": {"type": "string"}
+    }));
+    topic_schema(
+        "rendezvous.RecentEvents",
+        json!({"time": {"type": "number"}, "count": {"type": "integer"}, "events": events}),
+    )
 }
 
 /// Replaces a non-finite number by `fallback` (JSON has no NaN).

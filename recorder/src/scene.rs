@@ -5,6 +5,7 @@ use crate::info::{ObstacleInfo, WorldInfo};
 use crate::labels::{self, Label, Labels};
 use crate::palette;
 use crate::triangulate::triangulate;
+use foxglove::messages::line_primitive::Type as LineType;
 use foxglove::messages::{
     ArrowPrimitive, Color, CubePrimitive, CylinderPrimitive, FrameTransform, FrameTransforms,
     LinePrimitive, Point3, Pose, Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate,
@@ -95,13 +96,28 @@ fn p3(x: f64, y: f64, z: f64) -> Point3 {
     Point3 { x, y, z }
 }
 
-fn ring(c: Point2, r: f64, n: usize) -> Vec<Point3> {
-    (0..n)
+/// A line in the world frame: `thickness` wide (m), its `points` joined as `kind` says (a
+/// strip, a closed loop, or pairs).
+fn line(kind: LineType, thickness: f64, points: Vec<Point3>, color: Color) -> LinePrimitive {
+    LinePrimitive {
+        r#type: kind as i32,
+        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
+        thickness,
+        points,
+        color: Some(color),
+        ..Default::default()
+    }
+}
+
+/// A circle of radius `r` around `c`, just above the ground: a closed line of `n` segments.
+fn circle(c: Point2, r: f64, n: usize, thickness: f64, color: Color) -> LinePrimitive {
+    let points = (0..n)
         .map(|k| {
             let a = std::f64::consts::TAU * k as f64 / n as f64;
             p3(c.x + r * a.cos(), c.y + r * a.sin(), 0.02)
         })
-        .collect()
+        .collect();
+    line(LineType::LineLoop, thickness, points, color)
 }
 
 /// `/world/static`: obstacles (concave polygons triangulated, with an outline), the
@@ -174,14 +190,13 @@ fn polygon(e: &mut SceneEntity, points: &[[f64; 2]], fill: Color) {
         color: Some(fill),
         ..Default::default()
     });
-    e.lines.push(LinePrimitive {
-        r#type: 1,
-        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-        thickness: 0.15,
-        points: points.iter().map(|p| p3(p[0], p[1], 0.55)).collect(),
-        color: Some(rgba(0.2, 0.4, 0.2, 1.0)),
-        ..Default::default()
-    });
+    let outline = points.iter().map(|p| p3(p[0], p[1], 0.55)).collect();
+    e.lines.push(line(
+        LineType::LineLoop,
+        0.15,
+        outline,
+        rgba(0.2, 0.4, 0.2, 1.0),
+    ));
 }
 
 /// The rendezvous point: a disc, its reach radius as a ring, and a label.
@@ -200,14 +215,8 @@ fn rendezvous(info: &WorldInfo, ts: Timestamp) -> SceneEntity {
         top_scale: 1.0,
         color: Some(purple),
     });
-    r.lines.push(LinePrimitive {
-        r#type: 1,
-        pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-        thickness: 0.1,
-        points: ring(c, info.reach_radius, 64),
-        color: Some(rgba(0.55, 0.2, 0.75, 0.8)),
-        ..Default::default()
-    });
+    let reach = circle(c, info.reach_radius, 64, 0.1, rgba(0.55, 0.2, 0.75, 0.8));
+    r.lines.push(reach);
     r.texts.push(TextPrimitive {
         // Below the reach ring, where no robot waits and no id label melts into it.
         pose: Some(pose(c.x, c.y - info.reach_radius - 1.5, 0.5, 0.0)),
@@ -343,65 +352,62 @@ fn replace_all_into(m: &mut SceneUpdate, ts: Timestamp) {
     }
 }
 
-/// `/robots/sensing`: each robot's sensing range and lines to what it senses.
-pub fn sensing(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
-    let entities = robots
-        .iter()
+/// A topic of one entity per item (a robot), `<kind>/<i>`, each drawn by `draw`, replacing
+/// the topic's last ones.
+fn per_robot<T>(
+    kind: &str,
+    items: impl IntoIterator<Item = T>,
+    ts: Timestamp,
+    mut draw: impl FnMut(&mut SceneEntity, T),
+) -> SceneUpdate {
+    let entities = items
+        .into_iter()
         .enumerate()
-        .map(|(i, r)| {
-            let s = &r.sensing;
-            let x = s.position;
-            let mut e = entity(format!("sensing/{i}"), ts);
-            e.lines.push(LinePrimitive {
-                r#type: 1,
-                pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                thickness: 0.04,
-                points: ring(x, info.sensing_range, 24),
-                color: Some(rgba(0.3, 0.3, 0.8, 0.25)),
-                ..Default::default()
-            });
-            let mut seen = Vec::new();
-            if let Some(o) = s.obstacle() {
-                seen.extend([p3(x.x, x.y, 0.05), p3(o.point.x, o.point.y, 0.05)]);
-            }
-            for n in s.neighbours() {
-                seen.extend([p3(x.x, x.y, 0.05), p3(n.x, n.y, 0.05)]);
-            }
-            if !seen.is_empty() {
-                e.lines.push(LinePrimitive {
-                    r#type: 2,
-                    pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                    thickness: 0.05,
-                    points: seen,
-                    color: Some(rgba(0.9, 0.4, 0.1, 0.8)),
-                    ..Default::default()
-                });
-            }
+        .map(|(i, item)| {
+            let mut e = entity(format!("{kind}/{i}"), ts);
+            draw(&mut e, item);
             e
         })
         .collect();
     replace_all(ts, entities)
 }
 
+/// `/robots/sensing`: each robot's sensing range and lines to what it senses.
+pub fn sensing(info: &WorldInfo, robots: &[RobotFrame], ts: Timestamp) -> SceneUpdate {
+    per_robot("sensing", robots, ts, |e, r| {
+        let s = &r.sensing;
+        let x = s.position;
+        let range = circle(x, info.sensing_range, 24, 0.04, rgba(0.3, 0.3, 0.8, 0.25));
+        e.lines.push(range);
+        let mut seen = Vec::new();
+        if let Some(o) = s.obstacle() {
+            seen.extend([p3(x.x, x.y, 0.05), p3(o.point.x, o.point.y, 0.05)]);
+        }
+        for n in s.neighbours() {
+            seen.extend([p3(x.x, x.y, 0.05), p3(n.x, n.y, 0.05)]);
+        }
+        if !seen.is_empty() {
+            e.lines.push(line(
+                LineType::LineList,
+                0.05,
+                seen,
+                rgba(0.9, 0.4, 0.1, 0.8),
+            ));
+        }
+    })
+}
+
 /// `/robots/trails`: the recent path of every robot.
 pub fn trails(trails: &[VecDeque<Point2>], ts: Timestamp) -> SceneUpdate {
-    let entities = trails
-        .iter()
-        .enumerate()
-        .map(|(i, t)| {
-            let mut e = entity(format!("trail/{i}"), ts);
-            e.lines.push(LinePrimitive {
-                r#type: 0,
-                pose: Some(pose(0.0, 0.0, 0.0, 0.0)),
-                thickness: 0.06,
-                points: t.iter().map(|p| p3(p.x, p.y, 0.01)).collect(),
-                color: Some(rgba(0.2, 0.2, 0.2, 0.6)),
-                ..Default::default()
-            });
-            e
-        })
-        .collect();
-    replace_all(ts, entities)
+    per_robot("trail", trails, ts, |e, t| {
+        let path = t.iter().map(|p| p3(p.x, p.y, 0.01)).collect();
+        e.lines.push(line(
+            LineType::LineStrip,
+            0.06,
+            path,
+            rgba(0.2, 0.2, 0.2, 0.6),
+        ));
+    })
 }
 
 #[cfg(test)]

@@ -59,6 +59,38 @@ fn encode_error(e: impl std::fmt::Display) -> WriteError {
     WriteError::Io(std::io::Error::other(e.to_string()))
 }
 
+/// Encodes `msg` into `buf` (the stream's one buffer, reused) and writes it on `topic`, if
+/// `out` takes that topic.
+fn write_pb<T: Encode>(
+    buf: &mut Vec<u8>,
+    out: &mut dyn Outlet,
+    topic: Topic,
+    t: u64,
+    msg: &T,
+) -> Result<(), WriteError> {
+    if !out.wants(topic) {
+        return Ok(());
+    }
+    buf.clear();
+    msg.encode(buf).map_err(encode_error)?;
+    out.write(topic, t, buf)
+}
+
+/// `/robots/state`, serialised straight into `buf`: the same bytes as a
+/// `serde_json::Value` of it (keys in alphabetical order), without building one
+/// (at 1,024 robots the value cost 2.7 ms a frame, the writing alone 0.4 ms).
+fn state_json(info: &WorldInfo, h: &FrameHeader, robots: &[RobotFrame], buf: &mut Vec<u8>) {
+    let goal = Point2::new(info.rendezvous[0], info.rendezvous[1]);
+    let state = state::RobotsState {
+        robots: state::StateRows { robots, goal },
+        tick: h.tick,
+        time: h.sim_time,
+    };
+    buf.clear();
+    // Writing plain numbers, strings and booleans into a Vec cannot fail.
+    let _ = serde_json::to_writer(&mut *buf, &state);
+}
+
 impl TopicStream {
     pub fn new(info: WorldInfo, opts: &RecordOptions) -> Self {
         let n = info.robots;
@@ -107,22 +139,7 @@ impl TopicStream {
     pub fn static_world(&mut self, out: &mut dyn Outlet) -> Result<(), WriteError> {
         let t0 = log_time(0.0);
         let world = scene::static_world(&self.info, scene::timestamp(t0));
-        self.write_pb(out, Topic::World, t0, &world)
-    }
-
-    fn write_pb<T: Encode>(
-        &mut self,
-        out: &mut dyn Outlet,
-        topic: Topic,
-        t: u64,
-        msg: &T,
-    ) -> Result<(), WriteError> {
-        if !out.wants(topic) {
-            return Ok(());
-        }
-        self.buf.clear();
-        msg.encode(&mut self.buf).map_err(encode_error)?;
-        out.write(topic, t, &self.buf)
+        write_pb(&mut self.buf, out, Topic::World, t0, &world)
     }
 
     fn write_json(
@@ -152,7 +169,7 @@ impl TopicStream {
             file: String::new(),
             line: 0,
         };
-        self.write_pb(out, Topic::Events, t, &log)
+        write_pb(&mut self.buf, out, Topic::Events, t, &log)
     }
 
     /// Turns one tick into messages; returns its log time, or `None` for a frame out of
@@ -189,11 +206,11 @@ impl TopicStream {
         }
         if due(self.sensing_every) && out.wants(Topic::Sensing) {
             let s = scene::sensing(&self.info, robots, scene::timestamp(t));
-            self.write_pb(out, Topic::Sensing, t, &s)?;
+            write_pb(&mut self.buf, out, Topic::Sensing, t, &s)?;
         }
         if due(self.trail_every) && out.wants(Topic::Trails) {
             let tr = scene::trails(&self.trails, scene::timestamp(t));
-            self.write_pb(out, Topic::Trails, t, &tr)?;
+            write_pb(&mut self.buf, out, Topic::Trails, t, &tr)?;
         }
         self.prev.clear();
         self.prev.extend_from_slice(robots);
@@ -219,25 +236,16 @@ impl TopicStream {
     ) -> Result<(), WriteError> {
         let ts = scene::timestamp(t);
         if out.wants(Topic::Tf) {
-            let mut tf = std::mem::take(&mut self.tf);
-            scene::transforms_into(&mut tf, robots, ts);
-            let written = self.write_pb(out, Topic::Tf, t, &tf);
-            self.tf = tf;
-            written?;
+            scene::transforms_into(&mut self.tf, robots, ts);
+            write_pb(&mut self.buf, out, Topic::Tf, t, &self.tf)?;
         }
         if out.wants(Topic::Markers) {
-            let mut m = std::mem::take(&mut self.markers);
-            scene::markers_into(&mut m, &self.info, robots, ts);
-            let written = self.write_pb(out, Topic::Markers, t, &m);
-            self.markers = m;
-            written?;
+            scene::markers_into(&mut self.markers, &self.info, robots, ts);
+            write_pb(&mut self.buf, out, Topic::Markers, t, &self.markers)?;
         }
         if out.wants(Topic::State) {
-            let mut buf = std::mem::take(&mut self.buf);
-            self.state_json(h, robots, &mut buf);
-            let written = out.write(Topic::State, t, &buf);
-            self.buf = buf;
-            written?;
+            state_json(&self.info, h, robots, &mut self.buf);
+            out.write(Topic::State, t, &self.buf)?;
         }
         if out.wants(Topic::Metrics) {
             Self::write_json(out, Topic::Metrics, t, &self.metrics_json(h, robots))?;
@@ -263,21 +271,6 @@ impl TopicStream {
             "agents_down": down,
             "recorder_dropped": self.dropped,
         })
-    }
-
-    /// `/robots/state`, serialised straight into `buf`: the same bytes as a
-    /// `serde_json::Value` of it (keys in alphabetical order), without building one
-    /// (at 1,024 robots the value cost 2.7 ms a frame, the writing alone 0.4 ms).
-    fn state_json(&self, h: &FrameHeader, robots: &[RobotFrame], buf: &mut Vec<u8>) {
-        let goal = Point2::new(self.info.rendezvous[0], self.info.rendezvous[1]);
-        let state = state::RobotsState {
-            robots: state::StateRows { robots, goal },
-            tick: h.tick,
-            time: h.sim_time,
-        };
-        buf.clear();
-        // Writing plain numbers, strings and booleans into a Vec cannot fail.
-        let _ = serde_json::to_writer(&mut *buf, &state);
     }
 
     /// Mode switches, contacts starting, agents going down or up, robots reaching the goal.
@@ -468,7 +461,7 @@ mod frame_costs {
                 .len()
         });
         cost("/robots/state row by row", k, &mut |i| {
-            st.state_json(&header(i), &fs[i], &mut out);
+            state_json(&st.info, &header(i), &fs[i], &mut out);
             out.len()
         });
         cost("/robots/sensing (5 Hz by default)", k, &mut |i| {

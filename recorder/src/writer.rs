@@ -304,6 +304,13 @@ pub fn log_time(sim_time: f64) -> u64 {
 mod tests {
     use super::*;
 
+    /// A fresh folder of this test process, `rdv-NAME-PID` in the temporary folder.
+    fn scratch_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("rdv-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
     #[test]
     fn renumbering_counts_on_from_the_target_number() {
         assert_eq!(
@@ -322,8 +329,7 @@ mod tests {
 
     #[test]
     fn publishing_never_replaces_a_file_unless_asked() {
-        let dir = std::env::temp_dir().join(format!("rdv-publish-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("publish");
         let target = dir.join("r-1.mcap");
         std::fs::write(&target, "first").unwrap();
         let part = dir.join("p");
@@ -345,8 +351,7 @@ mod tests {
 
     #[test]
     fn a_recording_path_is_a_regular_file_or_free() {
-        let dir = std::env::temp_dir().join(format!("rdv-target-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = scratch_dir("target");
         let file = dir.join("f.mcap");
         std::fs::write(&file, "x").unwrap();
         let dangling = dir.join("dangling.mcap");

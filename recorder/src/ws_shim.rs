@@ -90,21 +90,19 @@ fn forward(mut client: TcpStream, backend: SocketAddr) -> io::Result<()> {
     let _ = server.set_nodelay(true);
     let (head, rest) = read_head(&mut client)?;
     let old_only = offers(&head, OLD) && !offers(&head, NEW);
-    let head = if old_only {
-        rename_protocol(&head, OLD, NEW)
-    } else {
-        head
+    // A head and the bytes after it, its protocol renamed `from` -> `to` for an old client.
+    let pass = |to_peer: &mut TcpStream, head: &str, rest: &[u8], from: &str, to: &str| {
+        let head = if old_only {
+            rename_protocol(head, from, to)
+        } else {
+            head.to_string()
+        };
+        to_peer.write_all(head.as_bytes())?;
+        to_peer.write_all(rest)
     };
-    server.write_all(head.as_bytes())?;
-    server.write_all(&rest)?;
+    pass(&mut server, &head, &rest, OLD, NEW)?;
     let (answer, rest) = read_head(&mut server)?;
-    let answer = if old_only {
-        rename_protocol(&answer, NEW, OLD)
-    } else {
-        answer
-    };
-    client.write_all(answer.as_bytes())?;
-    client.write_all(&rest)?;
+    pass(&mut client, &answer, &rest, NEW, OLD)?;
     let (mut c_read, mut s_write) = (client.try_clone()?, server.try_clone()?);
     let up = std::thread::spawn(move || {
         let _ = io::copy(&mut c_read, &mut s_write);
