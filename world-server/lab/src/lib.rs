@@ -5,13 +5,16 @@
 //! iceoryx2 floor, and the Zenoh rows), [`study`] (`world-server study robustness`: each
 //! controller over sensing delay x command loss, resumable), [`soak`] (`world-server soak`:
 //! one long realtime run under repeated faults, checked for leaks and losses). [`plots`] draws the heatmaps
-//! the study (and sweeps) share; [`netns`] makes network-namespace pairs (the bench's
-//! veth row and the Zenoh tests); [`pool`] runs work items on a few threads.
+//! the study (and sweeps) share; [`csv`] writes their CSV files; [`netns`] makes
+//! network-namespace pairs (the bench's veth row and the Zenoh tests); [`pool`] runs work
+//! items on a few threads.
 //!
 //! Layout, top to bottom (a module uses only those below it; `tests/tests/layers.rs` checks
-//! it): `soak` > `perf`, `study`, `sweep` > `benchmark` > `maps`, `netns`, `plots`, `pool`.
+//! it): `soak` > `perf`, `study` > `sweep` > `benchmark` > `csv`, `maps`, `netns`, `plots`,
+//! `pool`.
 
 pub mod benchmark;
+pub mod csv;
 pub mod maps;
 pub mod netns;
 pub mod perf;

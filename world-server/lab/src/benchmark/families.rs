@@ -9,6 +9,7 @@
 //! (`sim/classify.rs`) and the settling metrics (`sim/settling.rs`) from the run's summary.
 
 use crate::benchmark::{Variant, median, run_in_process};
+use crate::csv::{self, Column};
 use crate::maps::families::{self, Family};
 use rendezvous_engine::run::summary::RunSummary;
 use rendezvous_engine::scenario::{Overrides, Scenario};
@@ -412,34 +413,26 @@ pub fn run_all(req: &FamilyRequest, judge: &dyn Judge, out: &Path) -> Result<Vec
     Ok(tables)
 }
 
-fn csv(runs: &[FamilyRun]) -> String {
-    let mut s = String::from(
-        "family,map,variant,class,reached,robots,contacts,time_to_consensus,time_to_settle,path_efficiency,chatter,min_robot_distance,min_obstacle_distance,contact_share,duration\n",
-    );
-    let o = |v: Option<f64>| v.map_or(String::new(), |t| t.to_string());
-    for r in runs {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.family,
-            r.map,
-            r.variant,
-            r.class.name(),
-            r.reached,
-            r.robots,
-            r.contacts,
-            o(r.time_to_consensus),
-            o(r.time_to_settle),
-            o(r.path_efficiency),
-            o(r.chatter),
-            o(r.min_robot_distance),
-            o(r.min_obstacle_distance),
-            r.contact_share,
-            r.duration
-        );
-    }
-    s
-}
+/// `families.csv`'s columns: one line per run.
+const RUN_COLUMNS: &[Column<FamilyRun>] = &[
+    ("family", |r| r.family.to_string()),
+    ("map", |r| r.map.clone()),
+    ("variant", |r| r.variant.clone()),
+    ("class", |r| r.class.name().to_string()),
+    ("reached", |r| r.reached.to_string()),
+    ("robots", |r| r.robots.to_string()),
+    ("contacts", |r| r.contacts.to_string()),
+    ("time_to_consensus", |r| csv::opt(r.time_to_consensus)),
+    ("time_to_settle", |r| csv::opt(r.time_to_settle)),
+    ("path_efficiency", |r| csv::opt(r.path_efficiency)),
+    ("chatter", |r| csv::opt(r.chatter)),
+    ("min_robot_distance", |r| csv::opt(r.min_robot_distance)),
+    ("min_obstacle_distance", |r| {
+        csv::opt(r.min_obstacle_distance)
+    }),
+    ("contact_share", |r| r.contact_share.to_string()),
+    ("duration", |r| r.duration.to_string()),
+];
 
 /// Writes `families.csv` (one line per run), `families.json`, `families.md` and
 /// `families.svg` (success share per family and variant) into `out`.
@@ -453,7 +446,7 @@ pub fn write_outputs(
     let w = |name: &str, data: String| {
         std::fs::write(out.join(name), data).map_err(|e| format!("{name}: {e}"))
     };
-    w("families.csv", csv(runs))?;
+    w("families.csv", csv::table(RUN_COLUMNS, runs))?;
     let json =
         serde_json::json!({ "seed": req.seed, "count": req.count, "tables": tables, "runs": runs });
     w(

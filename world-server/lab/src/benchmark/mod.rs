@@ -3,6 +3,7 @@
 
 pub mod families;
 
+use crate::csv::{self, Column};
 use rendezvous_engine::run::summary::RunSummary;
 use rendezvous_engine::run::{RunPlan, Silent, run};
 use rendezvous_engine::scenario::{Overrides, Scenario};
@@ -324,31 +325,26 @@ pub fn bar_chart(rows: &[VariantRow], path: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// `benchmark.csv`'s columns: one line per map and variant.
+const RESULT_COLUMNS: &[Column<MapResult>] = &[
+    ("map", |r| r.map.clone()),
+    ("variant", |r| r.variant.to_string()),
+    ("outcome", |r| r.outcome.name().to_string()),
+    ("reached", |r| r.reached.to_string()),
+    ("robots", |r| r.robots.to_string()),
+    ("contacts", |r| r.contacts.to_string()),
+    ("time_to_consensus", |r| csv::opt(r.time_to_consensus)),
+    ("min_robot_distance", |r| csv::opt(r.min_robot_distance)),
+    ("settled", |r| r.settled.to_string()),
+    ("time_to_settle", |r| csv::opt(r.time_to_settle)),
+    ("contact_ticks", |r| r.contact_ticks.to_string()),
+    ("contact_pairs", |r| r.contact_pairs.to_string()),
+];
+
 /// Writes `benchmark.csv`, `benchmark.json`, `benchmark.md` and `benchmark.svg` into `dir`.
 pub fn write_outputs(dir: &Path, results: &[MapResult], rows: &[VariantRow]) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
-    let mut csv = String::from(
-        "map,variant,outcome,reached,robots,contacts,time_to_consensus,min_robot_distance,settled,time_to_settle,contact_ticks,contact_pairs\n",
-    );
-    for r in results {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.map,
-            r.variant,
-            r.outcome.name(),
-            r.reached,
-            r.robots,
-            r.contacts,
-            r.time_to_consensus.map_or(String::new(), |t| t.to_string()),
-            r.min_robot_distance
-                .map_or(String::new(), |t| t.to_string()),
-            r.settled,
-            r.time_to_settle.map_or(String::new(), |t| t.to_string()),
-            r.contact_ticks,
-            r.contact_pairs
-        );
-    }
+    let csv = csv::table(RESULT_COLUMNS, results);
     let w = |name: &str, data: String| {
         std::fs::write(dir.join(name), data).map_err(|e| format!("{name}: {e}"))
     };

@@ -3,7 +3,9 @@
 
 use super::{Manifest, StudyRun};
 use crate::benchmark::median;
+use crate::csv::{self, Column};
 use crate::plots::heatmap::{Heatmap, percent};
+use crate::sweep::plots::Metric;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -78,66 +80,58 @@ pub fn cells(m: &Manifest, runs: &[StudyRun]) -> Vec<Cell> {
     out
 }
 
-fn opt(v: Option<f64>) -> String {
-    v.map_or(String::new(), |v| v.to_string())
-}
+/// `cells.csv`'s columns.
+const CELL_COLUMNS: &[Column<Cell>] = &[
+    ("controller", |c| c.controller.clone()),
+    ("family", |c| c.family.clone()),
+    ("sensing_delay_ms", |c| c.sensing_delay_ms.to_string()),
+    ("loss", |c| c.loss.to_string()),
+    ("runs", |c| c.runs.to_string()),
+    ("strict_success", |c| c.strict_success.to_string()),
+    ("all_in", |c| c.all_in.to_string()),
+    ("contact", |c| c.contact.to_string()),
+    ("contacts", |c| c.contacts.to_string()),
+    ("consensus_runs", |c| c.consensus_runs.to_string()),
+    ("median_time_to_consensus", |c| {
+        csv::opt(c.median_time_to_consensus)
+    }),
+];
+
+/// `runs.csv`'s columns.
+const RUN_COLUMNS: &[Column<StudyRun>] = &[
+    ("index", |r| r.index.to_string()),
+    ("family", |r| r.family.clone()),
+    ("map", |r| r.map.clone()),
+    ("controller", |r| r.controller.clone()),
+    ("sensing_delay_ms", |r| r.sensing_delay_ms.to_string()),
+    ("loss", |r| r.loss.to_string()),
+    ("class", |r| r.class.clone()),
+    ("strict_success", |r| r.strict_success.to_string()),
+    ("all_in", |r| r.all_in.to_string()),
+    ("contact", |r| r.contact.to_string()),
+    ("contacts", |r| r.contacts.to_string()),
+    ("time_to_consensus", |r| csv::opt(r.time_to_consensus)),
+    ("dropped_commands", |r| r.dropped_commands.to_string()),
+    ("sim_time", |r| r.sim_time.to_string()),
+];
 
 /// `cells.csv`: one line per cell.
 pub fn cells_csv(cells: &[Cell]) -> String {
-    let mut s = String::from(
-        "controller,family,sensing_delay_ms,loss,runs,strict_success,all_in,contact,contacts,consensus_runs,median_time_to_consensus\n",
-    );
-    for c in cells {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{}",
-            c.controller,
-            c.family,
-            c.sensing_delay_ms,
-            c.loss,
-            c.runs,
-            c.strict_success,
-            c.all_in,
-            c.contact,
-            c.contacts,
-            c.consensus_runs,
-            opt(c.median_time_to_consensus)
-        );
-    }
-    s
+    csv::table(CELL_COLUMNS, cells)
 }
 
 /// `runs.csv`: one line per run, in task order.
 pub fn runs_csv(runs: &[StudyRun]) -> String {
-    let mut s = String::from(
-        "index,family,map,controller,sensing_delay_ms,loss,class,strict_success,all_in,contact,contacts,time_to_consensus,dropped_commands,sim_time\n",
-    );
-    for r in runs {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.index,
-            r.family,
-            r.map,
-            r.controller,
-            r.sensing_delay_ms,
-            r.loss,
-            r.class,
-            r.strict_success,
-            r.all_in,
-            r.contact,
-            r.contacts,
-            opt(r.time_to_consensus),
-            r.dropped_commands,
-            r.sim_time
-        );
-    }
-    s
+    csv::table(RUN_COLUMNS, runs)
 }
 
 /// The file name of a controller's heatmap (`:` is not welcome in every file system).
 pub fn heatmap_name(controller: &str) -> String {
-    format!("strict-success-{}.svg", controller.replace(':', "-"))
+    format!(
+        "{}-{}.svg",
+        Metric::StrictSuccess.stem(),
+        controller.replace(':', "-")
+    )
 }
 
 /// The conditions every heatmap states under its title.
@@ -188,7 +182,7 @@ pub fn heatmap(m: &Manifest, controller: &str, cells: &[Cell], subtitle: String)
             .map(|c| c.strict_success)
     };
     Heatmap {
-        title: format!("{controller}: strict success (every robot in, settled, no contact)"),
+        title: format!("{controller}: {}", Metric::StrictSuccess.title()),
         subtitle,
         x_label: "sensing delay (ms)".into(),
         columns: m.sensing_delay_ms.iter().map(|d| d.to_string()).collect(),
@@ -268,4 +262,51 @@ pub fn table(cells: &[Cell]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The header names every column once, in order; a controller name with a comma stays in
+    /// its column (quoted, as CSV requires); no median is an empty field.
+    #[test]
+    fn cells_csv_quotes_a_name_with_a_comma() {
+        let c = Cell {
+            controller: "kind:a,b".into(),
+            family: ALL_FAMILIES.into(),
+            sensing_delay_ms: 20.0,
+            loss: 0.1,
+            runs: 2,
+            strict_success: 0.5,
+            all_in: 1.0,
+            contact: 0.0,
+            contacts: 0,
+            consensus_runs: 2,
+            median_time_to_consensus: Some(12.5),
+        };
+        let none = Cell {
+            median_time_to_consensus: None,
+            ..c.clone()
+        };
+        let csv = cells_csv(&[c, none]);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(
+            lines,
+            [
+                "controller,family,sensing_delay_ms,loss,runs,strict_success,all_in,contact,contacts,consensus_runs,median_time_to_consensus",
+                "\"kind:a,b\",all,20,0.1,2,0.5,1,0,0,2,12.5",
+                "\"kind:a,b\",all,20,0.1,2,0.5,1,0,0,2,",
+            ]
+        );
+    }
+
+    /// The heatmap is named and titled as the sweep's strict-success plots are.
+    #[test]
+    fn the_heatmap_takes_the_sweep_metric_name() {
+        assert_eq!(
+            heatmap_name("modified-nsb:paper"),
+            "strict-success-modified-nsb-paper.svg"
+        );
+    }
 }

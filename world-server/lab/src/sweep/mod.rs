@@ -222,25 +222,17 @@ fn flatten(prefix: &str, v: &Value, out: &mut BTreeMap<String, String>) {
             }
         }
         Value::Array(_) => {
-            out.insert(prefix.to_string(), csv_field(&v.to_string()));
+            out.insert(prefix.to_string(), crate::csv::field(&v.to_string()));
         }
         Value::Null => {
             out.insert(prefix.to_string(), String::new());
         }
         Value::String(s) => {
-            out.insert(prefix.to_string(), csv_field(s));
+            out.insert(prefix.to_string(), crate::csv::field(s));
         }
         other => {
             out.insert(prefix.to_string(), other.to_string());
         }
-    }
-}
-
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
     }
 }
 
