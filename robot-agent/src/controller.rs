@@ -132,13 +132,17 @@ mod tests {
         s
     }
 
+    /// What a fresh `kind` controller (the paper's circulation) decides on `s`.
+    fn first_decision(kind: ControllerKind, s: &Sensing) -> (Decision, ControllerState) {
+        let cfg = config(kind, Circulation::Paper);
+        decide(&cfg, &ControllerState::default(), s)
+    }
+
     #[test]
     fn nsb_at_the_pcc_is_stuck() {
         // On the top face's offset line, level with the goal: u_GTG is parallel to the
         // normal, so N(p_ob) u_GTG = 0 and only the (zero at d) avoidance term remains.
-        let cfg = config(ControllerKind::Nsb, Circulation::Paper);
-        let s = at_the_pcc();
-        let (d, _) = decide(&cfg, &ControllerState::default(), &s);
+        let (d, _) = first_decision(ControllerKind::Nsb, &at_the_pcc());
         assert_eq!(d.mode, Mode::AvoidObstacle);
         assert!(d.velocity.x.abs() < 1e-12);
         assert!(d.velocity.y > 0.0, "pushed back out, never along the wall");
@@ -146,9 +150,7 @@ mod tests {
 
     #[test]
     fn modified_nsb_at_the_pcc_follows_the_wall() {
-        let cfg = config(ControllerKind::ModifiedNsb, Circulation::Paper);
-        let s = at_the_pcc();
-        let (d, next) = decide(&cfg, &ControllerState::default(), &s);
+        let (d, next) = first_decision(ControllerKind::ModifiedNsb, &at_the_pcc());
         assert_eq!(d.mode, Mode::FollowWall);
         assert!(
             d.velocity.x > 1.0,
@@ -159,10 +161,8 @@ mod tests {
 
     #[test]
     fn go_to_goal_saturates() {
-        let cfg = config(ControllerKind::GoToGoal, Circulation::Paper);
-        let (d, _) = decide(
-            &cfg,
-            &ControllerState::default(),
+        let (d, _) = first_decision(
+            ControllerKind::GoToGoal,
             &sensing_at(Point2::new(50.0, 80.0)),
         );
         assert!((d.velocity.norm() - 3.0).abs() < 1e-12);

@@ -127,17 +127,25 @@ fn ran_to_the_end(a: &After<'_>, f: &mut Figures) -> Check {
     )
 }
 
-fn growth_check(name: &str, l: Option<Level>, max: f64, unit: &dyn Fn(u64) -> String) -> Check {
+/// A check on a level: passed when `ok` of it; its detail the base and end (`moved`: how
+/// far, against the limit) and the range, each figure written by `unit`. No level (a window
+/// without samples) fails.
+fn level_check(
+    name: &str,
+    l: Option<Level>,
+    ok: impl Fn(&Level) -> bool,
+    moved: impl Fn(&Level) -> String,
+    unit: &dyn Fn(u64) -> String,
+) -> Check {
     match l {
         Some(l) => check(
             name,
-            l.growth() <= max,
+            ok(&l),
             format!(
-                "{} -> {} ({:+.1}%, at most {:+.0}%), range {} to {}",
+                "{} -> {} ({}), range {} to {}",
                 unit(l.base),
                 unit(l.end),
-                100.0 * l.growth(),
-                100.0 * max,
+                moved(&l),
                 unit(l.min),
                 unit(l.max)
             ),
@@ -146,22 +154,16 @@ fn growth_check(name: &str, l: Option<Level>, max: f64, unit: &dyn Fn(u64) -> St
     }
 }
 
+/// At most `max` growth, as a share of the base.
+fn growth_check(name: &str, l: Option<Level>, max: f64, unit: &dyn Fn(u64) -> String) -> Check {
+    let moved = |l: &Level| format!("{:+.1}%, at most {:+.0}%", 100.0 * l.growth(), 100.0 * max);
+    level_check(name, l, |l| l.growth() <= max, moved, unit)
+}
+
+/// At most `max` more than the base.
 fn change_check(name: &str, l: Option<Level>, max: i64) -> Check {
-    match l {
-        Some(l) => check(
-            name,
-            l.change() <= max,
-            format!(
-                "{} -> {} ({:+}, at most +{max}), range {} to {}",
-                l.base,
-                l.end,
-                l.change(),
-                l.min,
-                l.max
-            ),
-        ),
-        None => check(name, false, "no samples in the start or end window".into()),
-    }
+    let moved = |l: &Level| format!("{:+}, at most +{max}", l.change());
+    level_check(name, l, |l| l.change() <= max, moved, &|v| v.to_string())
 }
 
 fn memory_and_files(spec: &SoakSpec, w: &Watched, f: &mut Figures) -> Vec<Check> {
@@ -385,6 +387,12 @@ mod tests {
         }
     }
 
+    /// The scenario [`spec`] runs.
+    fn scenario() -> Scenario {
+        let toml = spec().scenario_toml();
+        Scenario::parse(&toml, "s.toml".as_ref(), &Default::default()).unwrap()
+    }
+
     fn watched(kills: &[u32]) -> Watched {
         let mut chaos = Chaos::new(&spec());
         chaos.kills = kills
@@ -425,12 +433,7 @@ mod tests {
     /// no pass, and a kill never restarted is named.
     #[test]
     fn kills_must_match_the_summary_robot_by_robot() {
-        let sc = Scenario::parse(
-            &spec().scenario_toml(),
-            "s.toml".as_ref(),
-            &Default::default(),
-        )
-        .unwrap();
+        let sc = scenario();
         let w = watched(&[0, 2, 2]);
         let mut f = Figures::default();
         let ok = summary([1, 0, 2], [1, 0, 2]);
@@ -447,12 +450,7 @@ mod tests {
     /// The burst is held to robots x window ticks x drop: no drop at all fails.
     #[test]
     fn the_burst_is_held_to_its_expected_drops() {
-        let sc = Scenario::parse(
-            &spec().scenario_toml(),
-            "s.toml".as_ref(),
-            &Default::default(),
-        )
-        .unwrap();
+        let sc = scenario();
         let mut f = Figures {
             ticks: 6000,
             ..Figures::default()
