@@ -311,6 +311,13 @@ mod tests {
         dir
     }
 
+    /// `dir/name`, written with `text`.
+    fn file_in(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
     #[test]
     fn renumbering_counts_on_from_the_target_number() {
         assert_eq!(
@@ -330,10 +337,8 @@ mod tests {
     #[test]
     fn publishing_never_replaces_a_file_unless_asked() {
         let dir = scratch_dir("publish");
-        let target = dir.join("r-1.mcap");
-        std::fs::write(&target, "first").unwrap();
-        let part = dir.join("p");
-        std::fs::write(&part, "second").unwrap();
+        let target = file_in(&dir, "r-1.mcap", "first");
+        let part = file_in(&dir, "p", "second");
         assert!(matches!(
             publish(&part, &target, Existing::Refuse),
             Err(WriteError::Exists { .. })
@@ -352,8 +357,7 @@ mod tests {
     #[test]
     fn a_recording_path_is_a_regular_file_or_free() {
         let dir = scratch_dir("target");
-        let file = dir.join("f.mcap");
-        std::fs::write(&file, "x").unwrap();
+        let file = file_in(&dir, "f.mcap", "x");
         let dangling = dir.join("dangling.mcap");
         std::os::unix::fs::symlink(dir.join("nothing"), &dangling).unwrap();
         let to_file = dir.join("link.mcap");
@@ -370,8 +374,7 @@ mod tests {
             assert!(e.contains(what) && e.contains("regular file"), "{e}");
         }
         // Not even --force replaces a device.
-        let part = dir.join("p");
-        std::fs::write(&part, "rec").unwrap();
+        let part = file_in(&dir, "p", "rec");
         assert!(publish(&part, Path::new("/dev/null"), Existing::Replace).is_err());
         assert!(part.exists());
         std::fs::remove_dir_all(&dir).unwrap();

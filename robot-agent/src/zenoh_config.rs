@@ -46,6 +46,43 @@ impl Entry {
     }
 }
 
+/// Which end of its TLS links a side is: Zenoh names the keys of its own certificate after it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TlsEnd {
+    /// The server's router, listening.
+    Listen,
+    /// An agent, connecting.
+    Connect,
+}
+
+/// The keys of a side's own certificate and key (`--tls-cert`, `--tls-key`), on its `end`.
+pub fn own_certificate(end: TlsEnd, cert: &Path, key: &Path) -> [Entry; 2] {
+    let (cert_key, key_key) = match end {
+        TlsEnd::Listen => (
+            "transport/link/tls/listen_certificate",
+            "transport/link/tls/listen_private_key",
+        ),
+        TlsEnd::Connect => (
+            "transport/link/tls/connect_certificate",
+            "transport/link/tls/connect_private_key",
+        ),
+    };
+    [
+        Entry::path(cert_key, cert, "--tls-cert"),
+        Entry::path(key_key, key, "--tls-key"),
+    ]
+}
+
+/// The CA (given with `flag`) the other end's certificate must chain to.
+pub fn trusted_ca(ca: &Path, flag: &'static str) -> Entry {
+    Entry::path("transport/link/tls/root_ca_certificate", ca, flag)
+}
+
+/// Mutual TLS on: both ends show a certificate; `why` names the flag that asks for it.
+pub fn mutual_tls(why: &'static str) -> Entry {
+    Entry::new("transport/link/tls/enable_mtls", "true", why)
+}
+
 /// Multicast scouting and gossip off: server and agents meet only at the endpoints given.
 pub fn scouting_off() -> [Entry; 2] {
     const WHY: &str = "server and agents meet only at the endpoints given, nothing discovered";
@@ -348,28 +385,11 @@ impl ClientSecurity {
     pub fn entries(&self) -> Vec<Entry> {
         let mut out = Vec::new();
         if let Some(ca) = &self.tls_ca {
-            out.push(Entry::path(
-                "transport/link/tls/root_ca_certificate",
-                ca,
-                "--tls-ca",
-            ));
+            out.push(trusted_ca(ca, "--tls-ca"));
         }
         if let (Some(cert), Some(key)) = (&self.tls_cert, &self.tls_key) {
-            out.push(Entry::path(
-                "transport/link/tls/connect_certificate",
-                cert,
-                "--tls-cert",
-            ));
-            out.push(Entry::path(
-                "transport/link/tls/connect_private_key",
-                key,
-                "--tls-key",
-            ));
-            out.push(Entry::new(
-                "transport/link/tls/enable_mtls",
-                "true",
-                "--tls-cert (mutual TLS)",
-            ));
+            out.extend(own_certificate(TlsEnd::Connect, cert, key));
+            out.push(mutual_tls("--tls-cert (mutual TLS)"));
         }
         if let (Some(user), Some(pw)) = (&self.user, &self.password) {
             out.push(Entry::new(

@@ -7,7 +7,7 @@
 //! Everything here runs before a run starts (bad flags and unreadable files exit 2); the
 //! router itself is configured from [`ServerSecurity::router_entries`] in `session.rs`.
 
-use robot_agent::zenoh_config::{self, Entry, Pem};
+use robot_agent::zenoh_config::{self, Entry, Pem, TlsEnd};
 use std::path::PathBuf;
 
 /// The server's Zenoh security flags; all empty: plain TCP, anyone who reaches the port
@@ -92,28 +92,11 @@ impl ServerSecurity {
     pub fn entries(&self) -> Vec<Entry> {
         let mut out = Vec::new();
         if let (Some(cert), Some(key)) = (&self.tls_cert, &self.tls_key) {
-            out.push(Entry::path(
-                "transport/link/tls/listen_certificate",
-                cert,
-                "--tls-cert",
-            ));
-            out.push(Entry::path(
-                "transport/link/tls/listen_private_key",
-                key,
-                "--tls-key",
-            ));
+            out.extend(zenoh_config::own_certificate(TlsEnd::Listen, cert, key));
         }
         if let Some(ca) = &self.tls_client_ca {
-            out.push(Entry::path(
-                "transport/link/tls/root_ca_certificate",
-                ca,
-                "--tls-client-ca",
-            ));
-            out.push(Entry::new(
-                "transport/link/tls/enable_mtls",
-                "true",
-                "--tls-client-ca (mutual TLS)",
-            ));
+            out.push(zenoh_config::trusted_ca(ca, "--tls-client-ca"));
+            out.push(zenoh_config::mutual_tls("--tls-client-ca (mutual TLS)"));
         }
         if let Some(u) = &self.users {
             out.push(Entry::path(
