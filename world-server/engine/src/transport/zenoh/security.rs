@@ -7,7 +7,7 @@
 //! Everything here runs before a run starts (bad flags and unreadable files exit 2); the
 //! router itself is configured from [`ServerSecurity::router_entries`] in `session.rs`.
 
-use robot_agent::zenoh_config::{self, Entry, Pem};
+use robot_agent::zenoh_config::{self, Entry, Pem, TlsEnd};
 use std::path::PathBuf;
 
 /// The server's Zenoh security flags; all empty: plain TCP, anyone who reaches the port
@@ -44,51 +44,29 @@ impl ServerSecurity {
     /// Refuses flags that do not fit `listen` or each other, and files that cannot be read
     /// or hold the wrong thing, naming the flag and the path.
     pub fn check(&self, listen: &str) -> Result<(), String> {
-        let tls = listen.starts_with("tls/");
-        let tls_flags = [
-            ("--tls-cert", self.tls_cert.is_some()),
-            ("--tls-key", self.tls_key.is_some()),
-            ("--tls-client-ca", self.tls_client_ca.is_some()),
+        let pems = [
+            ("--tls-cert", self.tls_cert.as_deref(), Pem::Certificate),
+            ("--tls-key", self.tls_key.as_deref(), Pem::PrivateKey),
+            (
+                "--tls-client-ca",
+                self.tls_client_ca.as_deref(),
+                Pem::Certificate,
+            ),
         ];
-        if let Some((flag, _)) = tls_flags.iter().find(|(_, on)| *on && !tls) {
+        zenoh_config::refuse_tls_flags_without_tls(&pems, "--listen", listen)?;
+        zenoh_config::check_cert_and_key(self.tls_cert.as_deref(), self.tls_key.as_deref())?;
+        if zenoh_config::is_tls(listen) && self.tls_cert.is_none() && self.config.is_none() {
             return Err(format!(
-                "{flag} needs a TLS endpoint: --listen tls/HOST:PORT, got {listen}"
+                "--listen {listen} needs the server's certificate and key: --tls-cert \
+                 FILE --tls-key FILE (or a --zenoh-config setting {TLS_KEYS}/\
+                 listen_certificate and listen_private_key)"
             ));
         }
-        match (&self.tls_cert, &self.tls_key) {
-            (Some(_), None) => return Err("--tls-cert needs --tls-key (its private key)".into()),
-            (None, Some(_)) => return Err("--tls-key needs --tls-cert (its certificate)".into()),
-            (None, None) if tls && self.config.is_none() => {
-                return Err(format!(
-                    "--listen {listen} needs the server's certificate and key: --tls-cert \
-                     FILE --tls-key FILE (or a --zenoh-config setting {TLS_KEYS}/\
-                     listen_certificate and listen_private_key)"
-                ));
-            }
-            _ => {}
-        }
-        let pems = [
-            ("--tls-cert", &self.tls_cert, Pem::Certificate),
-            ("--tls-key", &self.tls_key, Pem::PrivateKey),
-            ("--tls-client-ca", &self.tls_client_ca, Pem::Certificate),
-        ];
-        for (flag, path, what) in pems {
-            if let Some(p) = path {
-                zenoh_config::check_pem(flag, p, what)?;
-            }
-        }
+        zenoh_config::check_pems(&pems)?;
         if let Some(u) = &self.users {
             zenoh_config::check_users("--zenoh-users", u)?;
         }
-        if let Some(f) = &self.config
-            && !f.is_file()
-        {
-            return Err(format!(
-                "--zenoh-config {}: not a readable file",
-                f.display()
-            ));
-        }
-        Ok(())
+        zenoh_config::check_config_file("--zenoh-config", self.config.as_deref())
     }
 
     /// Every key the server sets on its router for `listen`: a router that listens there
@@ -114,28 +92,11 @@ impl ServerSecurity {
     pub fn entries(&self) -> Vec<Entry> {
         let mut out = Vec::new();
         if let (Some(cert), Some(key)) = (&self.tls_cert, &self.tls_key) {
-            out.push(Entry::path(
-                "transport/link/tls/listen_certificate",
-                cert,
-                "--tls-cert",
-            ));
-            out.push(Entry::path(
-                "transport/link/tls/listen_private_key",
-                key,
-                "--tls-key",
-            ));
+            out.extend(zenoh_config::own_certificate(TlsEnd::Listen, cert, key));
         }
         if let Some(ca) = &self.tls_client_ca {
-            out.push(Entry::path(
-                "transport/link/tls/root_ca_certificate",
-                ca,
-                "--tls-client-ca",
-            ));
-            out.push(Entry::new(
-                "transport/link/tls/enable_mtls",
-                "true",
-                "--tls-client-ca (mutual TLS)",
-            ));
+            out.push(zenoh_config::trusted_ca(ca, "--tls-client-ca"));
+            out.push(zenoh_config::mutual_tls("--tls-client-ca (mutual TLS)"));
         }
         if let Some(u) = &self.users {
             out.push(Entry::path(
@@ -152,7 +113,7 @@ impl ServerSecurity {
     /// read that file and counts the flags only (its run is refused anyway).
     pub fn guard(&self, listen: &str) -> Result<Guard, String> {
         let mut g = Guard {
-            tls: listen.starts_with("tls/"),
+            tls: zenoh_config::is_tls(listen),
             mtls: self.tls_client_ca.is_some(),
             usrpwd: self.users.is_some(),
         };
