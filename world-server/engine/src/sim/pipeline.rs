@@ -23,6 +23,7 @@ use crate::geometry::ObstacleMap;
 use crate::scenario::Scenario;
 use crate::transport::{AgentLink, LinkError, LinkEvent};
 use crate::workers::Workers;
+use rayon::prelude::*;
 use shared_types::{Command, Point2, Sensing};
 
 /// Runs with at most this many robots get the exact smallest pair distance when no pair
@@ -239,12 +240,23 @@ impl<'s> Simulation<'s> {
 
     fn integrate(&mut self) {
         let sc = self.scenario;
-        self.world
-            .step_on(&self.workers, &self.velocities, sc.dt, sc.robot.max_speed);
-        // Observers see what the world integrated, after saturation.
-        for (step, v) in self.steps.iter_mut().zip(&self.world.velocities) {
-            step.velocity = *v;
-        }
+        let (world, steps, velocities) = (&mut self.world, &mut self.steps, &self.velocities);
+        self.workers.run(velocities.len(), |par| {
+            world.step_in(par, velocities, sc.dt, sc.robot.max_speed);
+            // Observers see what the world integrated, after saturation.
+            let copy = |(steps, v): (&mut [RobotStep], &[Point2])| {
+                for (step, v) in steps.iter_mut().zip(v) {
+                    step.velocity = *v;
+                }
+            };
+            match par {
+                None => copy((steps, &world.velocities)),
+                Some(chunk) => steps
+                    .par_chunks_mut(chunk)
+                    .zip(world.velocities.par_chunks(chunk))
+                    .for_each(copy),
+            }
+        });
     }
 
     fn sim_time(&self) -> f64 {

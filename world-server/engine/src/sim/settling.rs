@@ -214,7 +214,7 @@ impl Settling {
                     last_x: x,
                 })
                 .collect(),
-            ring: vec![0.0; w * n],
+            ring: touched(w * n),
             window: w,
             ring_len: 0,
             ring_at: 0,
@@ -231,9 +231,13 @@ impl Settling {
         };
         // The first sample, one per `stride` planned ticks, and one spare.
         let planned = (params.planned_ticks / s.stride + 2) as usize;
-        s.sample_t.reserve_exact(planned);
-        s.sample_d.reserve_exact(planned * n);
-        s.sample_path.reserve_exact(planned * n);
+        s.sample_t = touched(planned);
+        s.sample_d = touched(planned * n);
+        s.sample_path = touched(planned * n);
+        for v in [&mut s.sample_t, &mut s.sample_path] {
+            v.clear();
+        }
+        s.sample_d.clear();
         s.sample(0.0, positions);
         s
     }
@@ -364,6 +368,17 @@ impl Settling {
             per_robot,
         }
     }
+}
+
+/// `len` zeros written out, not left to the allocator's zeroed pages: the kernel maps those
+/// on first touch, so a run's first window of ticks would take a page fault per 4 KiB of
+/// the speed window and the tail samples on the tick path (about 25 per tick at 10,000
+/// robots, each a trip into a virtual machine's hypervisor). Callers that push into the
+/// buffer clear it after: the capacity stays, written once at the start.
+fn touched<T: Copy + Default>(len: usize) -> Vec<T> {
+    let mut v = Vec::with_capacity(len);
+    v.resize(len, T::default());
+    v
 }
 
 impl Track {

@@ -1,6 +1,5 @@
 //! The ground truth: robot positions as single integrators, stepped by the agents' commands.
 
-use crate::workers::Workers;
 use rayon::prelude::*;
 use shared_types::{Command, Mode, Point2};
 
@@ -86,12 +85,12 @@ impl WorldState {
     /// One tick: `x += dt * sat(v, max_speed)` for every robot. A function of the state and
     /// the (already validated, finite) velocities only.
     pub fn step(&mut self, velocities: &[Point2], dt: f64, max_speed: f64) {
-        self.step_on(&Workers::serial(), velocities, dt, max_speed);
+        self.step_in(None, velocities, dt, max_speed);
     }
 
-    /// [`step`](Self::step) with chunks of robots on `workers`' threads: each robot's
-    /// integration is its own, so the result is the same.
-    pub fn step_on(&mut self, workers: &Workers, velocities: &[Point2], dt: f64, max_speed: f64) {
+    /// [`step`](Self::step) in chunks of `par` robots on the current rayon pool (inside
+    /// [`crate::workers::Workers::run`]): each robot's integration is its own, so the result is the same.
+    pub fn step_in(&mut self, par: Option<usize>, velocities: &[Point2], dt: f64, max_speed: f64) {
         let step = |(x, applied): (&mut [Point2], &mut [Point2]), v: &[Point2]| {
             for ((x, applied), v) in x.iter_mut().zip(applied.iter_mut()).zip(v) {
                 let v = saturate(*v, max_speed);
@@ -101,15 +100,13 @@ impl WorldState {
             }
         };
         let (x, applied) = (&mut self.positions[..], &mut self.velocities[..]);
-        match workers.pool_for(x.len()) {
+        match par {
             None => step((x, applied), velocities),
-            Some(pool) => pool.install(|| {
-                let chunk = workers.chunk();
-                x.par_chunks_mut(chunk)
-                    .zip(applied.par_chunks_mut(chunk))
-                    .zip(velocities.par_chunks(chunk))
-                    .for_each(|(xa, v)| step(xa, v));
-            }),
+            Some(chunk) => x
+                .par_chunks_mut(chunk)
+                .zip(applied.par_chunks_mut(chunk))
+                .zip(velocities.par_chunks(chunk))
+                .for_each(|(xa, v)| step(xa, v)),
         }
         self.tick += 1;
     }
