@@ -54,7 +54,7 @@ pub struct TickView<'a> {
     /// `--stop-when`) read these, so the run can end on that state without another step.
     pub moved_to: &'a [Point2],
     /// The velocities that moved the robots to `moved_to` (after drops, delays and
-    /// saturation: each robot's `robots[i].velocity`); zero for the last view.
+    /// saturation: each robot's `robots[i].velocity`); for the last view, the last step's.
     pub velocities: &'a [Point2],
     /// The true sensing of every robot (before fault injection).
     pub sensing: &'a [Sensing],
