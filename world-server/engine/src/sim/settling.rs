@@ -238,7 +238,7 @@ impl Settling {
             v.clear();
         }
         s.sample_d.clear();
-        s.sample(0.0, positions);
+        s.sample(None, 0.0, positions);
         s
     }
 
@@ -299,7 +299,7 @@ impl Settling {
             self.calm_ticks = 0;
         }
         if self.ticks.is_multiple_of(self.stride) {
-            self.sample(t, positions);
+            self.sample(par, t, positions);
         }
     }
 
@@ -309,12 +309,34 @@ impl Settling {
         self.all_in
     }
 
-    fn sample(&mut self, t: f64, positions: &[Point2]) {
+    /// Every robot's distance to the goal and path so far, appended (within the capacity
+    /// reserved at the start); in chunks on the pool with `par`, as [`observe`](Self::observe).
+    fn sample(&mut self, par: Option<usize>, t: f64, positions: &[Point2]) {
         let goal = self.params.rendezvous;
         self.sample_t.push(t);
-        self.sample_d
-            .extend(positions.iter().map(|x| x.distance(goal) as f32));
-        self.sample_path.extend(self.tracks.iter().map(|t| t.path));
+        let (d0, p0) = (self.sample_d.len(), self.sample_path.len());
+        self.sample_d.resize(d0 + positions.len(), 0.0);
+        self.sample_path.resize(p0 + self.tracks.len(), 0.0);
+        let (d, path) = (&mut self.sample_d[d0..], &mut self.sample_path[p0..]);
+        let fill =
+            |((d, path), (xs, tracks)): ((&mut [f32], &mut [f64]), (&[Point2], &[Track]))| {
+                for ((d, p), (x, track)) in d.iter_mut().zip(path).zip(xs.iter().zip(tracks)) {
+                    *d = x.distance(goal) as f32;
+                    *p = track.path;
+                }
+            };
+        match par {
+            None => fill(((d, path), (positions, &self.tracks))),
+            Some(chunk) => d
+                .par_chunks_mut(chunk)
+                .zip(path.par_chunks_mut(chunk))
+                .zip(
+                    positions
+                        .par_chunks(chunk)
+                        .zip(self.tracks.par_chunks(chunk)),
+                )
+                .for_each(fill),
+        }
     }
 
     /// At rest for a whole window now: `--stop-when settled` stops here.
