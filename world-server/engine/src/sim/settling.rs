@@ -318,15 +318,14 @@ impl Settling {
         self.sample_d.resize(d0 + positions.len(), 0.0);
         self.sample_path.resize(p0 + self.tracks.len(), 0.0);
         let (d, path) = (&mut self.sample_d[d0..], &mut self.sample_path[p0..]);
-        let fill =
-            |((d, path), (xs, tracks)): ((&mut [f32], &mut [f64]), (&[Point2], &[Track]))| {
-                for ((d, p), (x, track)) in d.iter_mut().zip(path).zip(xs.iter().zip(tracks)) {
-                    *d = x.distance(goal) as f32;
-                    *p = track.path;
-                }
-            };
+        let fill = |out: SampleOut<'_>, xs: &[Point2], tracks: &[Track]| {
+            for ((d, p), (x, track)) in out.0.iter_mut().zip(out.1).zip(xs.iter().zip(tracks)) {
+                *d = x.distance(goal) as f32;
+                *p = track.path;
+            }
+        };
         match par {
-            None => fill(((d, path), (positions, &self.tracks))),
+            None => fill((d, path), positions, &self.tracks),
             Some(chunk) => d
                 .par_chunks_mut(chunk)
                 .zip(path.par_chunks_mut(chunk))
@@ -335,7 +334,7 @@ impl Settling {
                         .par_chunks(chunk)
                         .zip(self.tracks.par_chunks(chunk)),
                 )
-                .for_each(fill),
+                .for_each(|(out, (xs, tracks))| fill(out, xs, tracks)),
         }
     }
 
@@ -402,6 +401,9 @@ fn touched<T: Copy + Default>(len: usize) -> Vec<T> {
     v.resize(len, T::default());
     v
 }
+
+/// One chunk of a tail sample: the robots' distances to the goal and their paths.
+type SampleOut<'a> = (&'a mut [f32], &'a mut [f64]);
 
 impl Track {
     /// Adds one tick (applied velocity `u`, reached `x`); returns the speed.
