@@ -227,7 +227,9 @@ async function importLayout(page, firstPanel) {
     { timeout: 15000 },
   );
   try {
-    await page.waitForSelector(`[data-testid~="${firstPanel}"]`, { timeout: 20000 });
+    // The app may still be parsing a large recording (1,024 robots) when the layout is
+    // imported; under load that took over 20 s twice in a row (a full suite beside it).
+    await page.waitForSelector(`[data-testid~="${firstPanel}"]`, { timeout: 60000 });
     return true;
   } catch {
     return false;
