@@ -39,32 +39,15 @@ impl Point2 {
         }
     }
 
-    /// `Some(self.distance(other))` (the same bits) when it may be `<= r`; `None` when it is
-    /// certainly larger. A neighbour search over grid cells discards most candidates with
-    /// it without paying for their `hypot`.
-    pub fn distance_if_within(self, other: Point2, r: f64) -> Option<f64> {
-        let (dx, dy) = (self.x - other.x, self.y - other.y);
-        match decided_by_square(dx, dy, r) {
-            Some(false) => None,
-            _ => Some(dx.hypot(dy)),
-        }
-    }
-
-    /// `self.distance(other) < r`, to the bit, as [`within`](Self::within) (the band the
-    /// squares leave undecided holds the equality).
-    pub fn closer_than(self, other: Point2, r: f64) -> bool {
-        let (dx, dy) = (self.x - other.x, self.y - other.y);
-        match decided_by_square(dx, dy, r) {
-            Some(near) => near,
-            None => dx.hypot(dy) < r,
-        }
-    }
-
     /// `self.norm() <= r`, to the bit, as [`within`](Self::within).
     pub fn norm_within(self, r: f64) -> bool {
         self.within(Point2::ZERO, r)
     }
 }
+
+/// The relative band around a squared radius (or between two squares) inside which the
+/// squares do not decide and the distances themselves are compared.
+pub const SQUARE_BAND: f64 = 1e-12;
 
 /// Whether `hypot(dx, dy) <= r` is already decided by `dx^2 + dy^2` against `r^2`: the
 /// square is within a few units in the last place of the exact one and `hypot` within one
@@ -73,15 +56,14 @@ impl Point2 {
 /// not finite), `None` and the caller asks `hypot`. The run's digests depend on every such
 /// comparison, which is why it is exact rather than merely close.
 pub fn decided_by_square(dx: f64, dy: f64, r: f64) -> Option<bool> {
-    const BAND: f64 = 1e-12;
     let r2 = r * r;
     if !(r > 0.0 && (1e-280..=1e280).contains(&r2)) {
         return None;
     }
     let s = dx * dx + dy * dy;
-    if s < r2 * (1.0 - BAND) {
+    if s < r2 * (1.0 - SQUARE_BAND) {
         Some(true)
-    } else if s > r2 * (1.0 + BAND) {
+    } else if s > r2 * (1.0 + SQUARE_BAND) {
         Some(false)
     } else {
         None
@@ -130,13 +112,8 @@ mod tests {
             let b = Point2::new(a.x + d * ang.cos(), a.y + d * ang.sin());
             let exact = a.distance(b);
             assert_eq!(a.within(b, r), exact <= r, "{a:?} {b:?} {r}");
-            match a.distance_if_within(b, r) {
-                Some(got) => assert_eq!(got.to_bits(), exact.to_bits()),
-                None => assert!(exact > r, "{a:?} {b:?} {r}"),
-            }
             let v = Point2::new(b.x - a.x, b.y - a.y);
             assert_eq!(v.norm_within(r), v.norm() <= r);
-            assert_eq!(a.closer_than(b, r), exact < r, "{a:?} {b:?} {r}");
             if k % 3 == 2 {
                 undecided += usize::from(decided_by_square(v.x, v.y, r).is_none());
             }
@@ -156,7 +133,5 @@ mod tests {
         let far = Point2::new(1e200, 1e200);
         assert!(!a.within(far, 1e3));
         assert!(a.within(far, 1e201));
-        assert_eq!(a.distance_if_within(b, 4.0), None);
-        assert_eq!(a.distance_if_within(b, 5.0), Some(5.0));
     }
 }

@@ -7,10 +7,7 @@
 //! within a relative 1e-12 of each other; only there is the distance itself computed, once
 //! per candidate. See `shared_types::decided_by_square` for the bound.
 
-use shared_types::{Point2, decided_by_square};
-
-/// Squares this close (relative) are compared through their distances.
-const BAND: f64 = 1e-12;
+use shared_types::{Point2, SQUARE_BAND as BAND, decided_by_square};
 
 /// Another robot seen from the robot being sensed.
 #[derive(Debug, Clone, Copy)]

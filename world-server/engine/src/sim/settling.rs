@@ -231,13 +231,9 @@ impl Settling {
         };
         // The first sample, one per `stride` planned ticks, and one spare.
         let planned = (params.planned_ticks / s.stride + 2) as usize;
-        s.sample_t = touched(planned);
-        s.sample_d = touched(planned * n);
-        s.sample_path = touched(planned * n);
-        for v in [&mut s.sample_t, &mut s.sample_path] {
-            v.clear();
-        }
-        s.sample_d.clear();
+        s.sample_t = touched_capacity(planned);
+        s.sample_d = touched_capacity(planned * n);
+        s.sample_path = touched_capacity(planned * n);
         s.sample(None, 0.0, positions);
         s
     }
@@ -394,11 +390,17 @@ impl Settling {
 /// `len` zeros written out, not left to the allocator's zeroed pages: the kernel maps those
 /// on first touch, so a run's first window of ticks would take a page fault per 4 KiB of
 /// the speed window and the tail samples on the tick path (about 25 per tick at 10,000
-/// robots, each a trip into a virtual machine's hypervisor). Callers that push into the
-/// buffer clear it after: the capacity stays, written once at the start.
+/// robots, each a trip into a virtual machine's hypervisor).
 fn touched<T: Copy + Default>(len: usize) -> Vec<T> {
     let mut v = Vec::with_capacity(len);
     v.resize(len, T::default());
+    v
+}
+
+/// An empty buffer whose `cap` elements of capacity were [`touched`] once.
+fn touched_capacity<T: Copy + Default>(cap: usize) -> Vec<T> {
+    let mut v = touched(cap);
+    v.clear();
     v
 }
 
