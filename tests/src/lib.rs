@@ -74,6 +74,19 @@ impl Drop for Scratch {
     }
 }
 
+/// Processes of a test, killed on drop (a failing test leaves none behind).
+#[derive(Default)]
+pub struct Procs(pub Vec<std::process::Child>);
+
+impl Drop for Procs {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
 /// Waits up to 30 s until `server` has `n` robot-agent children and returns their pids; fails
 /// the test (naming how many started) otherwise.
 pub fn await_agents(server: u32, n: usize) -> Vec<u32> {

@@ -4,7 +4,7 @@
 //! agent killed there and started again is counted down, then up.
 
 use rendezvous_lab::netns::{NetnsPair, SERVER_IP};
-use rendezvous_tests::{Scratch, bin, scenario_path};
+use rendezvous_tests::{Procs, Scratch, bin, scenario_path};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -231,19 +231,6 @@ fn netns_pair() -> NetnsPair {
     NetnsPair::create().unwrap_or_else(|e| {
         panic!("this test needs network namespaces (`ip netns`, as root) and they are unavailable here: {e}")
     })
-}
-
-/// Processes of a test, killed on drop (a failing test leaves none behind).
-#[derive(Default)]
-struct Procs(Vec<Child>);
-
-impl Drop for Procs {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
 }
 
 /// `robot-agent --connect ... --id K` inside namespace `ns`.

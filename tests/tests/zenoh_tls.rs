@@ -7,7 +7,7 @@
 
 use rcgen::{BasicConstraints, CertificateParams, DnType, IsCa, Issuer, KeyPair, KeyUsagePurpose};
 use rendezvous_lab::netns::{NetnsPair, SERVER_IP};
-use rendezvous_tests::{Scratch, bin, scenario_path};
+use rendezvous_tests::{Procs, Scratch, bin, scenario_path};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -106,19 +106,6 @@ impl Pki {
             ]);
         }
         v
-    }
-}
-
-/// Processes of a test, killed on drop (a failing test leaves none behind).
-#[derive(Default)]
-struct Procs(Vec<Child>);
-
-impl Drop for Procs {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
     }
 }
 
