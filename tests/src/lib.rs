@@ -74,6 +74,22 @@ impl Drop for Scratch {
     }
 }
 
+/// A text file's contents; fails the test naming the file.
+pub fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The SVG files of a folder, sorted.
+pub fn svg_files(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".svg"))
+        .collect();
+    v.sort();
+    v
+}
+
 /// Processes of a test, killed on drop (a failing test leaves none behind).
 #[derive(Default)]
 pub struct Procs(pub Vec<std::process::Child>);

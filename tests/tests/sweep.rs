@@ -2,8 +2,7 @@
 //! never timing); a sweep over one axis draws lines, over two a heatmap per controller; a
 //! realtime sweep with agent processes runs and says its table is wall-clock paced.
 
-use rendezvous_tests::{Scratch, output, scenario_path, succeed, tool};
-use std::path::Path;
+use rendezvous_tests::{Scratch, output, read, scenario_path, succeed, svg_files, tool};
 
 #[test]
 fn a_tiny_sweep_writes_runs_and_plots() {
@@ -142,21 +141,6 @@ fn a_tiny_sweep_writes_runs_and_plots() {
     ]));
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("drop"));
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-/// The SVG files of a folder, sorted.
-fn svg_files(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".svg"))
-        .collect();
-    v.sort();
-    v
 }
 
 /// The header and rows of a CSV file.

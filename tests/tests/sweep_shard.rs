@@ -2,7 +2,7 @@
 //! unsharded sweep's `runs.csv` and plots; merge refuses missing points, a point twice and
 //! shards of another sweep; the shipped Slurm script runs a shard per array task.
 
-use rendezvous_tests::{Scratch, bin, root, scenario_path};
+use rendezvous_tests::{Scratch, bin, read, root, scenario_path, svg_files};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -39,21 +39,6 @@ fn merge(dirs: &[&Path], out: &Path, extra: &[&str]) -> Output {
     args.extend(extra);
     args.extend(["--quiet", "--out", out.to_str().unwrap()]);
     world_server(&args)
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
-
-/// The SVG files of a folder, sorted.
-fn svg_files(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".svg"))
-        .collect();
-    v.sort();
-    v
 }
 
 /// `runs.csv` without the columns that measure wall-clock time (the wall time, the tick
